@@ -1,0 +1,23 @@
+"""Physics models for throwing: the projectile equation with linear air drag (PE-AD)."""
+
+from .pead import (
+    NoSolution,
+    drag_coefficient,
+    drag_coefficient_with_reason,
+    flight_time,
+    landing_distance,
+    release_speed,
+    release_speed_with_reason,
+    trajectory,
+)
+
+__all__ = [
+    "NoSolution",
+    "drag_coefficient",
+    "drag_coefficient_with_reason",
+    "flight_time",
+    "landing_distance",
+    "release_speed",
+    "release_speed_with_reason",
+    "trajectory",
+]

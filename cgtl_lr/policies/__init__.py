@@ -1,0 +1,1 @@
+"""Policies: scripted baselines (heuristic, random) and the learned CGTL family."""

@@ -1,0 +1,153 @@
+"""Policies that need no training: the paper's heuristic grasping, and uniform random.
+
+`HeuristicPolicy` is what the paper uses to collect ARE-Net data (Section III-D): pick an
+object in the heightmap at random, grasp near its middle across its narrow side, and throw
+with the ideal projectile (no drag). `RandomPolicy` samples the action space. Both use only
+what a real robot sees (the heightmap, the measured mass) plus the cell's throw geometry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+GRAVITY = 9.81
+
+
+def ideal_projectile_speed(distance: float, height: float, elevation: float, g: float = GRAVITY) -> float:
+    """||v|| of a drag-free projectile released at `elevation` that lands `distance` away and
+    `height` higher (negative: lower). NaN where no speed reaches the target."""
+    drop = distance * np.tan(elevation) - height
+    if drop <= 0 or distance <= 0:
+        return float("nan")
+    return float(distance / np.cos(elevation) * np.sqrt(g / (2 * drop)))
+
+
+def object_regions(height: np.ndarray, min_height: float = 0.004, min_area: int = 30):
+    """Connected regions of the heightmap standing above the bin floor, largest first."""
+    mask = (np.asarray(height) > min_height).astype(np.uint8)
+    count, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    regions = [(i, stats[i, cv2.CC_STAT_AREA], centroids[i]) for i in range(1, count)
+               if stats[i, cv2.CC_STAT_AREA] >= min_area]
+    regions.sort(key=lambda r: -r[1])
+    return labels, regions
+
+
+def principal_angle(ys: np.ndarray, xs: np.ndarray) -> float:
+    """Direction of the region's long axis in the world xy plane [rad].
+
+    Heightmap rows grow with -y, so the image angle flips sign in world terms.
+    """
+    if len(xs) < 3:
+        return 0.0
+    cov = np.cov(np.stack([xs, -ys]).astype(float))
+    w, v = np.linalg.eigh(cov)
+    major = v[:, np.argmax(w)]
+    return float(np.arctan2(major[1], major[0]))
+
+
+def finger_clearance(height: np.ndarray, pixel, angle: float, resolution: float,
+                     open_width: float = 0.085, finger_size=(0.010, 0.022)) -> float:
+    """Highest heightmap point under the two open fingers of a grasp at `pixel`, `angle`.
+
+    The fingers sit `open_width / 2` either side of the grasp point along the closing axis
+    (world angle `angle`); a finger footprint outside the heightmap is over the bin wall
+    (returned as +inf). Comparing this with the fingertip height tells whether the fingers
+    would land on a neighbour instead of reaching down beside the object.
+    """
+    size = height.shape[0]
+    u, v = pixel
+    axis = np.array([np.cos(angle), -np.sin(angle)])  # image coordinates (rows grow with -y)
+    across = np.array([axis[1], -axis[0]])
+    half_t = finger_size[0] / 2 / resolution
+    half_w = finger_size[1] / 2 / resolution
+    offset = (open_width / 2 + finger_size[0] / 2) / resolution
+    worst = 0.0
+    for side in (-1.0, 1.0):
+        centre = np.array([u, v], float) + side * offset * axis
+        ts, ws = np.meshgrid(np.linspace(-half_t, half_t, 3), np.linspace(-half_w, half_w, 5))
+        pts = centre + ts.ravel()[:, None] * axis + ws.ravel()[:, None] * across
+        cols, rows = np.round(pts[:, 0]).astype(int), np.round(pts[:, 1]).astype(int)
+        if cols.min() < 0 or rows.min() < 0 or cols.max() >= size or rows.max() >= size:
+            return float("inf")
+        worst = max(worst, float(height[rows, cols].max()))
+    return worst
+
+
+@dataclass
+class GraspChoice:
+    pixel: tuple[int, int]
+    rotation: int
+
+
+class HeuristicPolicy:
+    """Random object, grasp at its middle with the fingers closing across its long axis."""
+
+    name = "heuristic"
+
+    def __init__(self, rotations: int = 18, jitter_px: float = 4.0, seed: int | None = None,
+                 resolution: float = 0.28 / 224, grasp_depth: float = 0.03,
+                 open_width: float = 0.085):
+        self.rotations = rotations
+        self.jitter_px = jitter_px
+        self.rng = np.random.default_rng(seed)
+        self.resolution = resolution  # metres per heightmap pixel
+        self.grasp_depth = grasp_depth  # fingertips go this far below the local top
+        self.open_width = open_width
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+
+    def choose_grasp(self, height: np.ndarray) -> GraspChoice:
+        labels, regions = object_regions(height)
+        size = height.shape[0]
+        if not regions:  # nothing visible: probe the middle of the bin
+            return GraspChoice((size // 2, size // 2), 0)
+        label, _, _ = regions[int(self.rng.integers(len(regions)))]
+        ys, xs = np.nonzero(labels == label)
+        # Grasp near the region's middle: the closest region pixel to its centroid, jittered.
+        centre = np.array([xs.mean(), ys.mean()]) + self.rng.normal(0, self.jitter_px, 2)
+        nearest = int(np.argmin((xs - centre[0]) ** 2 + (ys - centre[1]) ** 2))
+        u, v = int(xs[nearest]), int(ys[nearest])
+        closing = principal_angle(ys, xs) + np.pi / 2  # fingers close across the long axis
+        step = np.pi / self.rotations
+        preferred = int(np.round((closing % np.pi) / step)) % self.rotations
+        # Of the rotations whose open fingers land clear of neighbours and walls, take the one
+        # nearest the preferred angle; if none is clear, keep the preferred one.
+        tip = max(float(height[max(0, v - 6):v + 7, max(0, u - 6):u + 7].max()) - self.grasp_depth, 0.0)
+        order = sorted(range(self.rotations),
+                       key=lambda r: min((r - preferred) % self.rotations, (preferred - r) % self.rotations))
+        for r in order:
+            clear = finger_clearance(height, (u, v), r * step, self.resolution, self.open_width)
+            if clear <= tip + 0.005:
+                return GraspChoice((u, v), r)
+        return GraspChoice((u, v), preferred)
+
+    def choose_speed(self, geometry: dict, mass: float) -> float:
+        return ideal_projectile_speed(geometry["distance"], geometry["height"], geometry["elevation"])
+
+    def act(self, observation: dict, geometry: dict) -> dict:
+        """One env action for the current phase (Gymnasium dict action)."""
+        if int(observation["phase"]) == 0:
+            g = self.choose_grasp(observation["depth"][..., 0])
+            return {"grasp_pixel": np.array(g.pixel), "rotation": g.rotation,
+                    "speed": np.zeros(1, np.float32)}
+        v = self.choose_speed(geometry, float(observation["mass"][0]))
+        return {"grasp_pixel": np.zeros(2, int), "rotation": 0, "speed": np.array([v], np.float32)}
+
+
+class RandomPolicy(HeuristicPolicy):
+    """Uniform grasp pixel and rotation; release speed uniform in [0.5, 2.5] m/s."""
+
+    name = "random"
+
+    def choose_grasp(self, height: np.ndarray) -> GraspChoice:
+        size = height.shape[0]
+        return GraspChoice((int(self.rng.integers(size)), int(self.rng.integers(size))),
+                           int(self.rng.integers(self.rotations)))
+
+    def choose_speed(self, geometry: dict, mass: float) -> float:
+        return float(self.rng.uniform(0.5, 2.5))

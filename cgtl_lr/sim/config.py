@@ -1,0 +1,113 @@
+"""Configuration of the simulated cell: layout, sensors, grasp and throw primitives.
+
+Plain draccus-compatible dataclasses. Defaults describe the paper's cell (UR3, a bin in reach,
+an eight-compartment box outside it); scene files under `recorders/scenes/` override them.
+Positions are metres in the robot base frame (the UR3 base sits at the world origin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class BinConfig:
+    center: tuple[float, float] = (0.30, 0.0)  # bin floor centre (x, y)
+    inner_size: float = 0.28  # square inner side [m]; the heightmap covers exactly this
+    wall_height: float = 0.06
+    wall_thickness: float = 0.01
+
+
+@dataclass
+class BoxConfig:
+    """The storage box: rows x columns compartments, outside the UR3's 0.5 m reach."""
+
+    center: tuple[float, float] = (0.0, 0.70)
+    floor_z: float = -0.30  # the box stands on the floor, below the robot's workbench (z = 0)
+    yaw_deg: float = 0.0
+    rows: int = 2  # along the box's local y (away from the robot)
+    columns: int = 4  # along the box's local x
+    compartment_size: float = 0.11  # inner side of each square compartment [m]
+    wall_height: float = 0.07
+    wall_thickness: float = 0.008
+
+
+@dataclass
+class CameraConfig:
+    heightmap_size: int = 224  # pixels a side of the bin heightmaps
+    heightmap_camera_height: float = 0.6  # orthographic camera above the bin floor [m]
+    landing_size: int = 224  # pixels a side of the landing-zone images
+    landing_camera_height: float = 1.1  # perspective camera above the box floor [m]
+    landing_fovy_deg: float = 30.0
+    depth_noise_std: float = 0.0  # [m], Gaussian, per pixel
+
+
+@dataclass
+class SensorConfig:
+    """Six-axis wrist F/T sensor (force in N, torque in N m) with noise and a fixed bias."""
+
+    force_noise_std: float = 0.004
+    torque_noise_std: float = 0.0002
+    force_bias: tuple[float, float, float] = (0.35, -0.2, 1.1)
+    torque_bias: tuple[float, float, float] = (0.01, -0.015, 0.004)
+    samples: int = 25  # readings averaged for one measurement (arm at rest)
+
+
+@dataclass
+class GripperConfig:
+    grip_force: float = 30.0  # N per finger
+    command_latency: float = 0.03  # s from command to the drive reacting (modelled delay)
+    open_width: float = 0.085  # m between the pads when open
+    success_min_width: float = 0.002  # closed tighter than this = nothing between the fingers
+
+
+@dataclass
+class GraspConfig:
+    rotations: int = 18  # grasp angles phi_i = i * 180 / rotations degrees
+    approach_height: float = 0.12  # above the grasp point, before descending [m]
+    depth_below_surface: float = 0.03  # fingertips go this far below the local surface [m]
+    min_tip_clearance: float = 0.002  # fingertips stay this far above the bin floor [m]
+    lift_height: float = 0.18  # TCP height after the lift, above the bin floor [m]
+    speed_scale: float = 0.9  # fraction of the joint speed limits for free moves
+    line_speed: float = 0.4  # m/s of the tool when descending and lifting
+    close_time: float = 0.25  # s the closed fingers squeeze before the lift
+
+
+@dataclass
+class ThrowConfig:
+    """The paper's throw t = (r, v, p0, alpha), Eqs. 1-3."""
+
+    p0_radius: float = 0.22  # horizontal distance of p0 from the base axis, toward the target
+    p0_height: float = 0.14  # TCP height of p0 above the workbench [m]
+    release_distance: float = 0.18  # c_d: distance along the throw line from p0 to r [m]
+    elevation_deg: float = 45.0  # release direction above the horizontal
+    acceleration_fraction: float = 0.7  # share of c_d spent accelerating (from rest at p0)
+    follow_through: float = 0.06  # m of braking along the line after the release
+    max_speed: float = 4.0  # never command more than this [m/s]
+    flight_timeout: float = 1.6  # s to wait for the object to land and settle
+
+
+@dataclass
+class DragConfig:
+    enabled: bool = True
+    # Objects with no aero block in their spec get these (N s/m and N s^2/m^2).
+    default_k_linear: float = 0.04
+    default_k_quadratic: float = 0.01
+
+
+@dataclass
+class SceneConfig:
+    objects: str = "seen"  # an object-set name under datasets/objects/, or a directory
+    num_objects: int = 8
+    bin: BinConfig = field(default_factory=BinConfig)
+    box: BoxConfig = field(default_factory=BoxConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    gripper: GripperConfig = field(default_factory=GripperConfig)
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+    throw: ThrowConfig = field(default_factory=ThrowConfig)
+    drag: DragConfig = field(default_factory=DragConfig)
+    box_offset: tuple[float, float] = (0.0, 0.0)  # moves the box (new/far position splits)
+    drop_height: float = 0.12  # objects are dropped from this high above the bin floor
+    settle_time: float = 1.0  # s of simulation after the drop
+    timestep: float = 0.002

@@ -1,0 +1,101 @@
+"""What a real cell computes from its sensors, kept apart from the simulator's ground truth.
+
+Everything here takes only camera images and wrench readings, so the same functions run on a
+real robot's recordings: the grasped object's mask from two heightmaps, the mass from the
+wrist sensor (paper Eq. 7), and the landing point from two images of the box (the paper's
+image-difference detector), deprojected to the robot frame with the box camera's depth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+GRAVITY = 9.81
+
+
+def mass_from_wrench(tare: np.ndarray, loaded: np.ndarray, g: float = GRAVITY) -> float:
+    """m = (Fz - Fz0) / g, paper Eq. 7, with the tool pointing down (sensor z = gravity)."""
+    return float((loaded[2] - tare[2]) / g)
+
+
+def grasp_mask(height_before: np.ndarray, height_after: np.ndarray,
+               threshold: float = 0.004, min_area: int = 12) -> np.ndarray:
+    """Pixels where the heightmap dropped by more than `threshold` metres after the grasp.
+
+    The largest connected region is the object that left the bin; small speckles (an object
+    nudged by a finger) are dropped. Returns a (H, W) uint8 mask of 0/1.
+    """
+    drop = (np.asarray(height_before) - np.asarray(height_after)) > threshold
+    drop = cv2.morphologyEx(drop.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(drop, connectivity=8)
+    if count <= 1:
+        return np.zeros_like(drop)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    best = 1 + int(np.argmax(areas))
+    if areas[best - 1] < min_area:
+        return np.zeros_like(drop)
+    return (labels == best).astype(np.uint8)
+
+
+@dataclass
+class PinholeCamera:
+    """A camera looking straight down (-z), image x to world +x, image up to world +y."""
+
+    position: np.ndarray  # (3,) world position of the optical centre
+    fovy_deg: float
+    width: int
+    height: int
+
+    @property
+    def focal(self) -> float:
+        return (self.height / 2) / np.tan(np.deg2rad(self.fovy_deg) / 2)
+
+    def deproject(self, u: float, v: float, distance: float) -> np.ndarray:
+        """World point at pixel (u, v) (column, row) and distance along the optical axis."""
+        x = (u + 0.5 - self.width / 2) / self.focal * distance
+        y = -(v + 0.5 - self.height / 2) / self.focal * distance
+        return np.asarray(self.position, float) + np.array([x, y, -distance])
+
+    def project(self, point) -> np.ndarray:
+        rel = np.asarray(point, float) - np.asarray(self.position, float)
+        distance = -rel[2]
+        u = rel[0] / distance * self.focal + self.width / 2 - 0.5
+        v = -rel[1] / distance * self.focal + self.height / 2 - 0.5
+        return np.array([u, v])
+
+
+@dataclass
+class LandingDetection:
+    detected: bool
+    pixel: np.ndarray  # (2,) (u, v) centroid of the change, NaN when not detected
+    position: np.ndarray  # (3,) world point, NaN when not detected
+    area: int  # changed pixels in the chosen region
+    difference: np.ndarray  # (H, W) uint8 absolute difference image (max over channels)
+
+
+def detect_landing(before: np.ndarray, after: np.ndarray, after_distance: np.ndarray,
+                   camera: PinholeCamera, threshold: int = 30, min_area: int = 15) -> LandingDetection:
+    """The landing pixel from the image difference of the box camera before and after a throw.
+
+    The largest connected changed region is the newly landed object; its centroid is the
+    landing pixel, deprojected with the median depth of the region's pixels (the object's top
+    surface), which gives the landing position in the robot frame.
+    """
+    diff = cv2.absdiff(np.asarray(before), np.asarray(after)).max(axis=2)
+    changed = (diff > threshold).astype(np.uint8)
+    changed = cv2.morphologyEx(changed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    count, labels, stats, centroids = cv2.connectedComponentsWithStats(changed, connectivity=8)
+    nan2, nan3 = np.full(2, np.nan), np.full(3, np.nan)
+    if count <= 1:
+        return LandingDetection(False, nan2, nan3, 0, diff)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    best = 1 + int(np.argmax(areas))
+    area = int(areas[best - 1])
+    if area < min_area:
+        return LandingDetection(False, nan2, nan3, area, diff)
+    u, v = centroids[best]
+    distance = float(np.median(np.asarray(after_distance)[labels == best]))
+    return LandingDetection(True, np.array([u, v]), camera.deproject(u, v, distance), area, diff)

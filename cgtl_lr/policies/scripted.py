@@ -117,14 +117,17 @@ class HeuristicPolicy:
         preferred = int(np.round((closing % np.pi) / step)) % self.rotations
         # Of the rotations whose open fingers land clear of neighbours and walls, take the one
         # nearest the preferred angle; if none is clear, keep the preferred one.
-        tip = max(float(height[max(0, v - 6):v + 7, max(0, u - 6):u + 7].max()) - self.grasp_depth, 0.0)
+        top = float(height[max(0, v - 6):v + 7, max(0, u - 6):u + 7].max())
+        tip = max(top - max(self.grasp_depth, 0.6 * top), 0.0)  # as the grasp primitive does
         order = sorted(range(self.rotations),
                        key=lambda r: min((r - preferred) % self.rotations, (preferred - r) % self.rotations))
+        clearances = {r: finger_clearance(height, (u, v), r * step, self.resolution, self.open_width)
+                      for r in order}
         for r in order:
-            clear = finger_clearance(height, (u, v), r * step, self.resolution, self.open_width)
-            if clear <= tip + 0.005:
+            if clearances[r] <= tip + 0.005:
                 return GraspChoice((u, v), r)
-        return GraspChoice((u, v), preferred)
+        # Nothing is clear: take the least obstructed angle (nearest the preferred on ties).
+        return GraspChoice((u, v), min(order, key=lambda r: clearances[r]))
 
     def choose_speed(self, geometry: dict, mass: float) -> float:
         return ideal_projectile_speed(geometry["distance"], geometry["height"], geometry["elevation"])

@@ -59,7 +59,7 @@ class CellRenderer:
         self.height = max(max_height, cell.config.camera.heightmap_size, cell.config.camera.landing_size)
         self.model.vis.global_.offwidth = self.width
         self.model.vis.global_.offheight = self.height
-        self._gl = gl.create_context(self.width, self.height)
+        self._gl = gl.shared_context()
         self._context = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(self.model, maxgeom=2000)
@@ -79,17 +79,16 @@ class CellRenderer:
             self._geom_to_object[start:end] = i
 
     def close(self) -> None:
+        """Free this model's GL objects (the shared context stays for the next renderer)."""
         if self._context is not None:
+            self._gl.make_current()
             self._context.free()
             self._context = None
-        if self._gl is not None:
-            self._gl.free()
-            self._gl = None
 
-    def __del__(self):  # GL resources must be released on the thread that made them
+    def __del__(self):
         try:
             self.close()
-        except Exception:
+        except Exception:  # interpreter shutdown: the GL library may already be gone
             pass
 
     def _render(self, data, camera_id: int, width: int, height: int, *, scene_only: bool,
@@ -145,16 +144,21 @@ class CellRenderer:
         if cfg.depth_noise_std > 0 and rng is not None:
             height = height + rng.normal(0.0, cfg.depth_noise_std, height.shape)
         height = np.clip(height, 0.0, None).astype(np.float32)
-        seg = None
-        if with_segmentation:
-            seg = self._render(data, self.cell.heightmap_camera, size, size, scene_only=True,
-                               segmentation=True)
+        seg = self.heightmap_segmentation(data) if with_segmentation else None
         return Heightmap(rgb, height, seg)
 
-    def landing_view(self, data) -> tuple[np.ndarray, np.ndarray]:
-        """Box camera: colour image and per-pixel distance along the optical axis [m]."""
+    def heightmap_segmentation(self, data) -> np.ndarray:
+        """Object index per heightmap pixel (-1 where no object is seen): simulator truth."""
+        size = self.cell.config.camera.heightmap_size
+        return self._render(data, self.cell.heightmap_camera, size, size, scene_only=True,
+                            segmentation=True)
+
+    def landing_view(self, data, with_depth: bool = True):
+        """Box camera: colour image and, with `with_depth`, per-pixel distance along the
+        optical axis [m] (the pair (rgb, distance)); colour alone otherwise."""
         size = self.cell.config.camera.landing_size
-        return self._render(data, self.cell.landing_camera, size, size, scene_only=True, depth=True)
+        return self._render(data, self.cell.landing_camera, size, size, scene_only=True,
+                            depth=with_depth)
 
     def side_view(self, data, width: int = 640, height: int = 480) -> np.ndarray:
         return self._render(data, self.cell.side_camera, width, height, scene_only=False)

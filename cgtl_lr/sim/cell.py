@@ -166,7 +166,7 @@ def _add_box(spec: mujoco.MjSpec, layout: BoxLayout, height: float) -> None:
     sx, sy = layout.outer_size
     t = layout.wall_thickness
     body.add_geom(name="box_floor", type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx / 2, sy / 2, 0.0025],
-                  pos=[0, 0, layout.floor_height - 0.0025], rgba=[0.85, 0.85, 0.82, 1],
+                  pos=[0, 0, layout.floor_height - 0.0025], rgba=[0.16, 0.2, 0.19, 1],
                   default=spec.find_default("environment"))
     for col in range(layout.columns + 1):  # walls across x (between columns)
         x = (col - layout.columns / 2) * layout.pitch

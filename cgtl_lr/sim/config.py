@@ -50,7 +50,7 @@ class SensorConfig:
     torque_noise_std: float = 0.0002
     force_bias: tuple[float, float, float] = (0.35, -0.2, 1.1)
     torque_bias: tuple[float, float, float] = (0.01, -0.015, 0.004)
-    samples: int = 25  # readings averaged for one measurement (arm at rest)
+    samples: int = 15  # readings averaged for one measurement (arm at rest)
 
 
 @dataclass
@@ -59,18 +59,21 @@ class GripperConfig:
     command_latency: float = 0.03  # s from command to the drive reacting (modelled delay)
     open_width: float = 0.085  # m between the pads when open
     success_min_width: float = 0.002  # closed tighter than this = nothing between the fingers
+    success_min_mass: float = 0.005  # kg the wrist must weigh after the lift (objects: >= 10 g)
 
 
 @dataclass
 class GraspConfig:
     rotations: int = 18  # grasp angles phi_i = i * 180 / rotations degrees
-    approach_height: float = 0.12  # above the grasp point, before descending [m]
-    depth_below_surface: float = 0.03  # fingertips go this far below the local surface [m]
+    approach_height: float = 0.07  # above the grasp point, before descending [m]
+    depth_below_surface: float = 0.03  # fingertips go at least this far below the local top [m]
+    depth_fraction: float = 0.6  # ... and this share of the local height, for tall objects
     min_tip_clearance: float = 0.002  # fingertips stay this far above the bin floor [m]
-    lift_height: float = 0.18  # TCP height after the lift, above the bin floor [m]
-    speed_scale: float = 0.9  # fraction of the joint speed limits for free moves
-    line_speed: float = 0.4  # m/s of the tool when descending and lifting
-    close_time: float = 0.25  # s the closed fingers squeeze before the lift
+    lift_height: float = 0.15  # TCP height after the lift, above the bin floor [m]
+    speed_scale: float = 1.0  # fraction of the joint speed limits for free moves
+    line_speed: float = 0.5  # m/s of the tool when descending and lifting
+    line_acceleration: float = 5.0  # m/s^2
+    close_time: float = 0.4  # s at most for the fingers to close (they stop on the object)
 
 
 @dataclass
@@ -81,6 +84,7 @@ class ThrowConfig:
     p0_height: float = 0.14  # TCP height of p0 above the workbench [m]
     release_distance: float = 0.18  # c_d: distance along the throw line from p0 to r [m]
     elevation_deg: float = 45.0  # release direction above the horizontal
+    wind_up_deg: float = 40.0  # the wrist is cocked back this far at p0 and flicks forward
     acceleration_fraction: float = 0.7  # share of c_d spent accelerating (from rest at p0)
     follow_through: float = 0.06  # m of braking along the line after the release
     max_speed: float = 4.0  # never command more than this [m/s]

@@ -51,6 +51,22 @@ class RenderingUnavailable(RuntimeError):
     """No offscreen OpenGL context could be created."""
 
 
+_SHARED = {}
+
+
+def shared_context(width: int = 1024, height: int = 1024):
+    """One offscreen GL context per process, shared by every renderer.
+
+    MuJoCo renders into its own offscreen framebuffer, so one context serves models of any
+    size; sharing it also means freeing one renderer can never touch another's GL objects.
+    """
+    if "context" not in _SHARED:
+        _SHARED["context"] = create_context(width, height)
+    context = _SHARED["context"]
+    context.make_current()
+    return context
+
+
 def create_context(width: int, height: int):
     """An offscreen GL context for the configured backend, or a message saying what to install."""
     backend = os.environ.get("MUJOCO_GL", "egl").lower()

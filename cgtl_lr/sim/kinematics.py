@@ -7,6 +7,7 @@ Frames: the DH base frame is the robot's `base` site; frame 6 is the `flange` si
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,25 +31,27 @@ JOINT_SPEED_LIMITS = np.deg2rad([180.0, 180.0, 180.0, 360.0, 360.0, 360.0])
 JOINT_RANGE = np.deg2rad(360.0)  # +-360 deg on every joint
 
 
-def _dh_transform(theta: float, a: float, d: float, alpha: float) -> np.ndarray:
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    return np.array(
-        [
-            [ct, -st * ca, st * sa, a * ct],
-            [st, ct * ca, -ct * sa, a * st],
-            [0.0, sa, ca, d],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+_COS_ALPHA = np.cos(DH_ALPHA)
+_SIN_ALPHA = np.sin(DH_ALPHA)
+
+
+def _dh_transform(theta: float, i: int) -> np.ndarray:
+    """Rz(theta) Tz(d_i) Tx(a_i) Rx(alpha_i) of joint i as a 4x4 matrix."""
+    ct, st = math.cos(theta), math.sin(theta)
+    ca, sa = _COS_ALPHA[i], _SIN_ALPHA[i]
+    out = np.empty((4, 4))
+    out[0] = (ct, -st * ca, st * sa, DH_A[i] * ct)
+    out[1] = (st, ct * ca, -ct * sa, DH_A[i] * st)
+    out[2] = (0.0, sa, ca, DH_D[i])
+    out[3] = (0.0, 0.0, 0.0, 1.0)
+    return out
 
 
 def dh_frames(q: np.ndarray) -> list[np.ndarray]:
     """All DH frames 0..6 (4x4, in the base frame) for joint angles q (6,)."""
-    q = np.asarray(q, dtype=float)
     frames = [np.eye(4)]
     for i in range(6):
-        frames.append(frames[-1] @ _dh_transform(q[i], DH_A[i], DH_D[i], DH_ALPHA[i]))
+        frames.append(frames[-1] @ _dh_transform(float(q[i]), i))
     return frames
 
 
@@ -69,10 +72,14 @@ def pose_and_jacobian(q: np.ndarray, tool_offset: np.ndarray) -> tuple[np.ndarra
     frames = dh_frames(q)
     pose = frames[-1].copy()
     pose[:3, 3] = pose[:3, :3] @ np.asarray(tool_offset, dtype=float) + pose[:3, 3]
-    z = np.array([f[:3, 2] for f in frames[:6]])
-    p = np.array([f[:3, 3] for f in frames[:6]])
+    stacked = np.stack(frames[:6])
+    z = stacked[:, :3, 2]
+    r = pose[:3, 3] - stacked[:, :3, 3]
     jac = np.empty((6, 6))
-    jac[:3] = np.cross(z, pose[:3, 3] - p).T
+    # z x r for the six joints at once (np.cross is slow on tiny arrays)
+    jac[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]
+    jac[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
+    jac[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
     jac[3:] = z.T
     return pose, jac
 

@@ -87,15 +87,20 @@ def detect_landing(before: np.ndarray, after: np.ndarray, after_distance: np.nda
     diff = cv2.absdiff(np.asarray(before), np.asarray(after)).max(axis=2)
     changed = (diff > threshold).astype(np.uint8)
     changed = cv2.morphologyEx(changed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    count, labels, stats, centroids = cv2.connectedComponentsWithStats(changed, connectivity=8)
+    # An object close to the floor's colour changes only along its outline: close the gaps
+    # and fill the outline so the centroid is the object's, not its rim's.
+    changed = cv2.morphologyEx(changed, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    contours, _ = cv2.findContours(changed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     nan2, nan3 = np.full(2, np.nan), np.full(3, np.nan)
-    if count <= 1:
+    if not contours:
         return LandingDetection(False, nan2, nan3, 0, diff)
-    areas = stats[1:, cv2.CC_STAT_AREA]
-    best = 1 + int(np.argmax(areas))
-    area = int(areas[best - 1])
+    largest = max(contours, key=cv2.contourArea)
+    region = np.zeros_like(changed)
+    cv2.drawContours(region, [largest], -1, 1, thickness=cv2.FILLED)
+    area = int(region.sum())
     if area < min_area:
         return LandingDetection(False, nan2, nan3, area, diff)
-    u, v = centroids[best]
-    distance = float(np.median(np.asarray(after_distance)[labels == best]))
+    vs, us = np.nonzero(region)
+    u, v = float(us.mean()), float(vs.mean())
+    distance = float(np.median(np.asarray(after_distance)[region.astype(bool)]))
     return LandingDetection(True, np.array([u, v]), camera.deproject(u, v, distance), area, diff)

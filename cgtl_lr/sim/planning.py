@@ -15,7 +15,7 @@ import numpy as np
 from cgtl_lr.sim import kinematics as kin
 
 # Joint accelerations used for free moves [rad/s^2] (UR3 controller defaults are of this order).
-FREE_MOVE_ACCELERATION = np.array([12.0, 12.0, 12.0, 24.0, 24.0, 24.0])
+FREE_MOVE_ACCELERATION = np.array([16.0, 16.0, 16.0, 32.0, 32.0, 32.0])
 
 
 class PlanningError(RuntimeError):
@@ -87,11 +87,11 @@ def joint_move(q_start, q_goal, dt: float, speed_scale: float = 0.6) -> JointTra
 
 
 def tool_line(q_start, target_position, dt: float, tool_offset, speed: float = 0.25,
-              acceleration: float = 1.5, waypoint_spacing: float = 0.01) -> JointTrajectory:
+              acceleration: float = 1.5, waypoint_spacing: float = 0.02) -> JointTrajectory:
     """Straight tool-point line at constant orientation (descend and lift).
 
     IK is solved at waypoints `waypoint_spacing` apart and joint positions are interpolated
-    between them; over 1 cm the tool strays from the line by far less than a millimetre.
+    between them; over 2 cm the tool strays from the line by a fraction of a millimetre.
     """
     q_start = np.asarray(q_start, float)
     start = kin.tool_pose(q_start, tool_offset)

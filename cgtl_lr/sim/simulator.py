@@ -11,6 +11,7 @@ apart under `truth`, what only a simulator knows.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import mujoco
@@ -33,6 +34,7 @@ WRENCH_TRACE_LENGTH = 64  # samples of the wrist wrench kept from each throw
 # Nothing in this cell moves this fast unless the physics diverged: m/s and rad/s.
 UNSTABLE_LINEAR_SPEED = 20.0
 UNSTABLE_ANGULAR_SPEED = 500.0
+DRAG_MIN_SPEED = 0.02  # m/s; slower objects get no drag force (see _apply_drag)
 
 
 class SimulationUnstable(RuntimeError):
@@ -94,6 +96,7 @@ class GraspThrowSimulator:
         self.in_bin = np.zeros(0, dtype=bool)
         self.timing = {"physics": 0.0, "render": 0.0, "planning": 0.0}
         self._video: list[np.ndarray] | None = None
+        self._observed: tuple[int, Heightmap] | None = None
         self._video_every = 1
         self._video_size = (640, 480)
 
@@ -119,14 +122,17 @@ class GraspThrowSimulator:
         self._k_quadratic = np.array([o.aero.k_quadratic for o in objects]) if cfg.drag.enabled else np.zeros(len(objects))
         self._gripper_queue = []
         self._step_count = 0
+        self._observed = None
         d = self.data
         d.qpos[self.cell.arm_qpos_adr] = HOME_Q
         d.ctrl[self.cell.position_actuators] = HOME_Q
         d.ctrl[self.cell.gripper_actuator] = 1.0  # open
         d.qpos[self.cell.finger_qpos_adr] = cfg.gripper.open_width / 2
         mujoco.mj_forward(self.cell.model, d)
-        self._run(planning.hold(HOME_Q, cfg.settle_time, self.dt))
+        self._bind_state_views()
+        self._hold(HOME_Q, cfg.settle_time)
         self._settle_objects()
+        self._update_bench_contacts()
         self.in_bin = self._objects_in_bin()
 
     @property
@@ -137,14 +143,14 @@ class GraspThrowSimulator:
     def arm_q(self) -> np.ndarray:
         return self.data.qpos[self.cell.arm_qpos_adr].copy()
 
-    def _settle_objects(self, max_time: float = 1.5) -> None:
+    def _settle_objects(self, max_time: float = 3.0) -> None:
         """Keep simulating until the dropped objects are still (or max_time passes)."""
         steps = int(0.1 / self.dt)
         for _ in range(int(max_time / 0.1)):
             speeds = self._object_speeds()
             if speeds.size == 0 or speeds.max() < 0.01:
                 break
-            self._run(planning.hold(self.arm_q, steps * self.dt, self.dt))
+            self._hold(self.arm_q_target, steps * self.dt)
 
     def _object_speeds(self) -> np.ndarray:
         cell, d = self.cell, self.data
@@ -159,23 +165,77 @@ class GraspThrowSimulator:
         inside = np.all(np.abs(p[:, :2] - cell.bin_center) < cell.bin_half, axis=1)
         return inside & (p[:, 2] > -0.01) & (p[:, 2] < self.config.bin.wall_height + 0.05)
 
+    # Contact bits of scene.xml: objects on the bench meet the bench's top plane, others its box.
+    _ON_BENCH_AFFINITY, _OFF_BENCH_AFFINITY = 1 | 2 | 4 | 8, 1 | 2 | 4 | 16
+
+    def _set_sleep(self, obj: int, allowed: bool) -> None:
+        """An object in the hand must never fall asleep: MuJoCo would keep waking it against
+        the (never sleeping) arm, and every wake-up jolts the contact forces the wrist weighs."""
+        model = self.cell.model
+        tree = model.body_treeid[self.cell.object_body_ids[obj]]
+        model.tree_sleep_policy[tree] = (mujoco.mjtSleepPolicy.mjSLEEP_AUTO_ALLOWED if allowed
+                                         else mujoco.mjtSleepPolicy.mjSLEEP_NEVER)
+
+    def _leave_bench(self, obj: int) -> None:
+        """Object `obj` may now be below the bench top: collide with the bench as a box."""
+        start, end = self.cell.object_geom_ranges[obj]
+        self.cell.model.geom_conaffinity[start:end] = self._OFF_BENCH_AFFINITY
+
+    def _update_bench_contacts(self) -> None:
+        """Objects that left the bench's footprint (or sank below its top) use its box."""
+        model = self.cell.model
+        bench = model.geom("workbench")
+        centre, half = model.geom_pos[bench.id][:2], model.geom_size[bench.id][:2]
+        p = self.object_positions()
+        off = np.any(np.abs(p[:, :2] - centre) > half, axis=1) | (p[:, 2] < -0.005)
+        for i in np.nonzero(off)[0]:
+            self._leave_bench(int(i))
+
     @property
     def bin_empty(self) -> bool:
         return not bool(self._objects_in_bin().any())
 
     # --------------------------------------------------------------- physics
-    def _apply_drag(self) -> None:
-        """Air drag on every object: F = -(k_lin + k_quad |v|) v at the centre of mass."""
+    def _bind_state_views(self) -> None:
+        """Numpy views into MjData for the hot loop (the ids are contiguous by construction)."""
         cell, d = self.cell, self.data
+        pos, vel = cell.position_actuators, cell.velocity_actuators
+        assert np.all(np.diff(pos) == 1) and np.all(np.diff(vel) == 1)
+        self._ctrl_pos = d.ctrl[pos[0]:pos[-1] + 1]
+        self._ctrl_vel = d.ctrl[vel[0]:vel[-1] + 1]
         ids = cell.object_body_ids
-        v = d.cvel[ids, 3:]  # linear velocity of each (single-body) tree's centre of mass
-        speed = np.linalg.norm(v, axis=1, keepdims=True)
-        d.xfrc_applied[ids, :3] = -(self._k_linear[:, None] + self._k_quadratic[:, None] * speed) * v
+        if len(ids) and np.all(np.diff(ids) == 1):
+            self._object_cvel = d.cvel[ids[0]:ids[-1] + 1, 3:]
+            self._object_force = d.xfrc_applied[ids[0]:ids[-1] + 1, :3]
+        else:
+            self._object_cvel = self._object_force = None
+
+    def _apply_drag(self) -> None:
+        """Air drag on every moving object: F = -(k_lin + k_quad |v|) v at its centre of mass.
+
+        cvel is each (single-body) tree's spatial velocity at its centre of mass, from the
+        last step's forward pass: the force lags one step (2 ms), nothing at these speeds.
+        Below 2 cm/s the drag is under a millinewton and is left at exactly zero, so objects
+        at rest in the bin can fall asleep (MuJoCo skips sleeping bodies; any applied force
+        would keep them awake).
+        """
+        if self._object_cvel is None:
+            return
+        v = self._object_cvel
+        speed = np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
+        coefficient = np.where(speed > DRAG_MIN_SPEED,
+                               self._k_linear[:, None] + self._k_quadratic[:, None] * speed, 0.0)
+        np.multiply(-coefficient, v, out=self._object_force)
+        self._object_force += 0.0  # -0.0 -> +0.0: MuJoCo counts any non-zero bit pattern as a force
 
     def _command_gripper(self, value: float, immediate: bool = False) -> None:
         """Queue an open (+1) / close (-1) command; it acts after the modelled latency."""
         delay = 0 if immediate else int(round(self.config.gripper.command_latency / self.dt))
         self._gripper_queue.append((self._step_count + delay, value))
+
+    def _apply_gripper_commands(self) -> None:
+        while self._gripper_queue and self._gripper_queue[0][0] <= self._step_count:
+            self.data.ctrl[self.cell.gripper_actuator] = self._gripper_queue.pop(0)[1]
 
     def _check_stable(self) -> None:
         d = self.data
@@ -188,31 +248,62 @@ class GraspThrowSimulator:
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
             raise SimulationUnstable("MuJoCo reported a bad acceleration (diverging physics)")
 
+    def _capture_video(self, steps_done: int) -> None:
+        if self._video is not None and self._step_count // self._video_every != (
+                self._step_count - steps_done) // self._video_every:
+            self._video.append(self.renderer.side_view(self.data, *self._video_size))
+
     def _run(self, traj: planning.JointTrajectory, on_step=None) -> None:
         """Track a joint trajectory sample by sample (servo set-points, never teleporting).
 
         `on_step(k)` runs after each physics step; returning True ends the run early.
         """
-        import time
-
-        cell, model, d = self.cell, self.cell.model, self.data
-        pos_ids, vel_ids = cell.position_actuators, cell.velocity_actuators
+        model, d = self.cell.model, self.data
+        ctrl_pos, ctrl_vel = self._ctrl_pos, self._ctrl_vel
+        q, qd = traj.q, traj.qd
         start = time.perf_counter()
         for k in range(len(traj)):
-            if self._gripper_queue and self._gripper_queue[0][0] <= self._step_count:
-                d.ctrl[cell.gripper_actuator] = self._gripper_queue.pop(0)[1]
-            d.ctrl[pos_ids] = traj.q[k]
-            d.ctrl[vel_ids] = traj.qd[k]
+            if self._gripper_queue:
+                self._apply_gripper_commands()
+            ctrl_pos[:] = q[k]
+            ctrl_vel[:] = qd[k]
             self._apply_drag()
             mujoco.mj_step(model, d)
             self._step_count += 1
             if self._step_count % 25 == 0:
                 self._check_stable()
-            if self._video is not None and self._step_count % self._video_every == 0:
-                self._video.append(self.renderer.side_view(d, *self._video_size))
+            if self._video is not None:
+                self._capture_video(1)
             if on_step is not None and on_step(k):
                 break
         self._check_stable()
+        self.timing["physics"] += time.perf_counter() - start
+
+    def _hold(self, q, duration: float, on_chunk=None, chunk: int = 5) -> None:
+        """Hold the arm at `q` for `duration` seconds, stepping physics `chunk` steps at a time.
+
+        The set-point does not change, so MuJoCo steps in batches; the drag force is refreshed
+        every chunk (10 ms), short against the objects' drag time constants (m/k > 0.5 s).
+        `on_chunk(steps_done)` returning True ends the hold early.
+        """
+        model, d = self.cell.model, self.data
+        self._ctrl_pos[:] = q
+        self._ctrl_vel[:] = 0.0
+        total = max(1, int(round(duration / self.dt)))
+        done = 0
+        start = time.perf_counter()
+        while done < total:
+            n = min(chunk, total - done)
+            self._apply_gripper_commands()
+            self._apply_drag()
+            mujoco.mj_step(model, d, nstep=n)
+            self._step_count += n
+            done += n
+            self._check_stable()
+            if self._video is not None:
+                self._capture_video(n)
+            if on_chunk is not None and on_chunk(done):
+                break
         self.timing["physics"] += time.perf_counter() - start
 
     # --------------------------------------------------------------- sensing
@@ -233,13 +324,25 @@ class GraspThrowSimulator:
                                 self.rng.normal(0, s.torque_noise_std, 3)])
         return wrench + np.concatenate([s.force_bias, s.torque_bias]) + noise
 
-    def measure_wrench(self, settle: float = 0.15) -> np.ndarray:
-        """Average of `samples` noisy readings with the arm held still."""
+    def measure_wrench(self, settle: float = 0.15, max_wait: float = 1.0) -> np.ndarray:
+        """Average of `samples` noisy readings once the reading has stopped changing.
+
+        As on a real cell, wait `settle` seconds, then until a payload swinging in the grip
+        has calmed down (Fz steady to 10 mN, 1 g, over 80 ms), at most `max_wait` seconds.
+        """
         q = self.arm_q_target
-        self._run(planning.hold(q, settle, self.dt))
-        readings = []
-        self._run(planning.hold(q, self.config.sensor.samples * self.dt, self.dt),
-                  on_step=lambda k: readings.append(self._sensor_reading(self._wrench_sample())))
+        self._hold(q, settle)
+        window = max(2, int(0.08 / self.dt))
+        recent: list[float] = []
+
+        def steady(_done: int) -> bool:
+            recent.append(float(self._wrench_sample()[2]))
+            return len(recent) >= window and np.ptp(recent[-window:]) < 0.01
+
+        self._hold(q, max_wait, on_chunk=steady, chunk=1)
+        readings: list[np.ndarray] = []
+        self._hold(q, self.config.sensor.samples * self.dt, chunk=1,
+                   on_chunk=lambda _done: readings.append(self._sensor_reading(self._wrench_sample())))
         return np.mean(readings, axis=0)
 
     @property
@@ -247,11 +350,20 @@ class GraspThrowSimulator:
         return self.data.ctrl[self.cell.position_actuators].copy()
 
     def observe(self, with_segmentation: bool = False) -> Heightmap:
-        import time
-
+        """The bin's RGB-D heightmap now. Nothing moves between two calls at the same
+        simulation step, so the second call returns the first one's images."""
+        cached = self._observed
+        if cached is not None and cached[0] == self._step_count:
+            hm = cached[1]
+            if with_segmentation and hm.segmentation is None:
+                start = time.perf_counter()
+                hm.segmentation = self.renderer.heightmap_segmentation(self.data)
+                self.timing["render"] += time.perf_counter() - start
+            return hm
         start = time.perf_counter()
         hm = self.renderer.heightmap(self.data, self.rng, with_segmentation=with_segmentation)
         self.timing["render"] += time.perf_counter() - start
+        self._observed = (self._step_count, hm)
         return hm
 
     def landing_camera(self) -> PinholeCamera:
@@ -260,11 +372,9 @@ class GraspThrowSimulator:
         return PinholeCamera(cell.model.cam_pos[cell.landing_camera].copy(),
                              self.config.camera.landing_fovy_deg, size, size)
 
-    def _landing_view(self):
-        import time
-
+    def _landing_view(self, with_depth: bool = True):
         start = time.perf_counter()
-        out = self.renderer.landing_view(self.data)
+        out = self.renderer.landing_view(self.data, with_depth)
         self.timing["render"] += time.perf_counter() - start
         return out
 
@@ -322,13 +432,28 @@ class GraspThrowSimulator:
         both = touching[left] & touching[right]
         return min(both) if both else -1
 
+    def _touches_gripper(self, obj: int) -> bool:
+        """Ground truth: any contact between object `obj` and the gripper (pads, fingers, palm)."""
+        d, model = self.data, self.cell.model
+        body = int(self.cell.object_body_ids[obj])
+        gripper = self._gripper_bodies
+        for c in range(d.ncon):
+            b1 = int(model.geom_bodyid[d.contact.geom1[c]])
+            b2 = int(model.geom_bodyid[d.contact.geom2[c]])
+            if (b1 == body and b2 in gripper) or (b2 == body and b1 in gripper):
+                return True
+        return False
+
+    @property
+    def _gripper_bodies(self) -> set[int]:
+        model = self.cell.model
+        return {int(model.body(n).id) for n in ("gripper_base", "left_finger", "right_finger")}
+
     def finger_width(self) -> float:
         return float(self.data.qpos[self.cell.finger_qpos_adr].sum())
 
     def grasp(self, pixel, rotation_index) -> GraspResult:
         """Top-down grasp g = (u, phi): approach, descend, close, lift, weigh."""
-        import time
-
         u, v, r = self.validate_grasp_action(pixel, rotation_index)
         cfg, cell = self.config, self.cell
         g = cfg.grasp
@@ -339,14 +464,17 @@ class GraspThrowSimulator:
         patch = before.height[max(0, v - rad):v + rad + 1, max(0, u - rad):u + rad + 1]
         surface = float(patch.max())
         tip_below_tcp = 0.010  # fingertips sit 10 mm below the TCP (ur3.xml)
-        tcp_z = max(surface - g.depth_below_surface, g.min_tip_clearance) + tip_below_tcp
+        # Reach below the top by at least depth_below_surface and by 60 % of a tall object's
+        # height, so the pads close below the widest part of a ball or a standing cup.
+        depth = max(g.depth_below_surface, g.depth_fraction * surface)
+        tcp_z = max(surface - depth, g.min_tip_clearance) + tip_below_tcp
         angle = self.rotation_angle(r)
         rot = planning.top_down_rotation(angle)
         offset = cell.tcp_offset
         start = time.perf_counter()
         try:
             q_pre = planning.solve_pose(planning.pose(rot, [*xy, tcp_z + g.approach_height]),
-                                        [self.arm_q, HOME_Q], offset)
+                                        [HOME_Q, self.arm_q], offset)  # stay on the home branch
             q_pre = kin.nearest_equivalent(q_pre, self.arm_q)
             # The wrist may spin either way for a symmetric gripper: take the shorter turn.
             alt = q_pre.copy()
@@ -359,22 +487,38 @@ class GraspThrowSimulator:
         self.timing["planning"] += time.perf_counter() - start
         self._command_gripper(1.0, immediate=True)
         self._run(planning.joint_move(self.arm_q_target, q_pre, self.dt, g.speed_scale))
-        tare = self.measure_wrench(settle=0.1)
+        tare = self.measure_wrench(settle=0.05)
         start = time.perf_counter()
         down = planning.tool_line(q_pre, [*xy, tcp_z], self.dt, offset, speed=g.line_speed,
-                                  acceleration=3.0)
+                                  acceleration=g.line_acceleration)
         self.timing["planning"] += time.perf_counter() - start
         self._run(down)
         self._command_gripper(-1.0, immediate=True)
-        self._run(planning.hold(down.q[-1], g.close_time, self.dt))
+        # Squeeze until the fingers stop (object caught or fully closed), then a little longer.
+        fingers = self.cell.finger_qpos_adr
+        dof = [int(self.cell.model.jnt_dofadr[self.cell.model.jnt_qposadr.tolist().index(a)])
+               for a in fingers]
+        moving = [0]
+
+        def stopped(done: int) -> bool:
+            slow = np.abs(self.data.qvel[dof]).max() < 0.002
+            moving[0] = moving[0] + 1 if slow else 0
+            return done * self.dt > 0.06 and moving[0] >= 4
+        self._hold(down.q[-1], g.close_time, on_chunk=stopped)
+        self._hold(down.q[-1], 0.03)
+        pinched = self._held_object()
+        if pinched >= 0:
+            self._set_sleep(pinched, allowed=False)
         start = time.perf_counter()
         up = planning.tool_line(down.q[-1], [*xy, g.lift_height], self.dt, offset,
-                                speed=g.line_speed, acceleration=3.0)
+                                speed=g.line_speed, acceleration=g.line_acceleration)
         self.timing["planning"] += time.perf_counter() - start
         self._run(up)
-        loaded = self.measure_wrench(settle=0.2)
+        loaded = self.measure_wrench(settle=0.12)
         width = self.finger_width()
-        success = width > cfg.gripper.success_min_width
+        mass = mass_from_wrench(tare, loaded)
+        # As a real cell judges it: the fingers stopped on something, and it was lifted.
+        success = width > cfg.gripper.success_min_width and mass > cfg.gripper.success_min_mass
         held = self._held_object()
         after = self.observe()
         mask = grasp_mask(before.height, after.height)
@@ -387,9 +531,12 @@ class GraspThrowSimulator:
         }
         if not success:
             self._command_gripper(1.0, immediate=True)  # nothing held: open again
+            if pinched >= 0:
+                self._set_sleep(pinched, allowed=True)
+        self._update_bench_contacts()
         self.in_bin = self._objects_in_bin()
         return GraspResult(success, (u, v), r, angle, np.array([*xy, tcp_z]), width, before,
-                           after, mask, tare, loaded, mass_from_wrench(tare, loaded), truth)
+                           after, mask, tare, loaded, mass, truth)
 
     def _grasp_offset(self, obj: int) -> np.ndarray:
         """TCP minus the held object's centre of mass, in the world frame [m]."""
@@ -428,14 +575,17 @@ class GraspThrowSimulator:
         return d / math.cos(a) * math.sqrt(GRAVITY / (2 * drop))
 
     def _p0_configuration(self, geo: dict) -> np.ndarray:
-        """Joint configuration at p0: tool down, finger closing axis across the throw."""
+        """Joint configuration at p0: finger closing axis across the throw, the tool cocked
+        back by the wind-up angle (it flicks forward through the throw, see plan_throw)."""
         offset = self.cell.tcp_offset
         seed = HOME_Q.copy()
         seed[0] = HOME_Q[0] + geo["azimuth"] - np.arctan2(self.cell.bin_center[1], self.cell.bin_center[0])
         current = self.arm_q_target
         best = None
+        wind_up = np.deg2rad(self.config.throw.wind_up_deg)
         for sign in (1.0, -1.0):
-            rot = planning.top_down_rotation(geo["azimuth"] + sign * np.pi / 2)
+            rot = planning.top_down_rotation(geo["azimuth"] + sign * np.pi / 2, wind_up,
+                                             geo["azimuth"] + np.pi / 2)
             q = planning.solve_pose(planning.pose(rot, geo["p0"]), [seed], offset)
             q = kin.nearest_equivalent(q, current)
             cost = float(np.abs(q - current).max())
@@ -454,8 +604,6 @@ class GraspThrowSimulator:
 
     def throw(self, target, speed, target_compartment: int = -1) -> ThrowResult:
         """Throw the held object toward `target` at release speed ||v|| = `speed` [m/s]."""
-        import time
-
         speed = self.validate_speed(speed)
         cfg, cell, d = self.config, self.cell, self.data
         t = cfg.throw
@@ -465,9 +613,11 @@ class GraspThrowSimulator:
         q_p0 = self._p0_configuration(geo)
         self.timing["planning"] += time.perf_counter() - start
         self._run(planning.joint_move(self.arm_q_target, q_p0, self.dt, cfg.grasp.speed_scale))
-        self._run(planning.hold(q_p0, 0.08, self.dt))
-        before_rgb, _ = self._landing_view()
+        self._hold(q_p0, 0.08)
+        before_rgb = self._landing_view(with_depth=False)
         held = self._held_object()
+        if held >= 0:
+            self._leave_bench(held)  # it is about to fly out past the bench's edge
         start = time.perf_counter()
         plan = planning.plan_throw(
             q_p0, geo["p0"], geo["azimuth"], speed, elevation=geo["elevation"],
@@ -479,19 +629,29 @@ class GraspThrowSimulator:
         trace: list[np.ndarray] = []
         release_state: dict = {}
         open_at = plan.trajectory.events["open_gripper"]
+        peak = [0.0]
+        dof = cell.arm_dof_adr
 
         def during_throw(k: int) -> None:
             trace.append(self._sensor_reading(self._wrench_sample()))
+            peak[0] = max(peak[0], float(np.max(np.abs(d.qvel[dof]) / kin.JOINT_SPEED_LIMITS)))
             if k == open_at:
                 self._command_gripper(1.0)
-            if held >= 0 and not release_state and k >= open_at and self._held_object() < 0:
+            if held < 0 or k < open_at:
+                return
+            touching = self._touches_gripper(held)
+            if not release_state and not touching:
                 b = cell.object_body_ids[held]
                 release_state.update(
                     time=k * self.dt, position=d.xipos[b].copy(), velocity=d.cvel[b, 3:].copy(),
-                    tcp=d.site_xpos[cell.tcp_site].copy())
+                    tcp=d.site_xpos[cell.tcp_site].copy(), recontact=False)
+            elif release_state and touching:
+                release_state["recontact"] = True  # the fingers hit it again after the release
 
         self._run(plan.trajectory, on_step=during_throw)
-        landing_truth = self._fly_and_land(held, q_end=plan.trajectory.q[-1])
+        # Head back over the bin while the object is in the air.
+        back = planning.joint_move(plan.trajectory.q[-1], HOME_Q, self.dt, cfg.grasp.speed_scale)
+        landing_truth = self._fly_and_land(held, back)
         after_rgb, after_dist = self._landing_view()
         detection = detect_landing(before_rgb, after_rgb, after_dist, self.landing_camera())
         if detection.detected:
@@ -508,9 +668,13 @@ class GraspThrowSimulator:
             "object_name": cell.objects[held].name if held >= 0 else "",
             "release": release_state,
             "detected_compartment": landed_compartment,
+            "peak_joint_speed_ratio": peak[0],  # measured max |qd| / limit during the throw
             **landing_truth,
         }
         self._command_gripper(1.0, immediate=True)
+        if held >= 0:
+            self._set_sleep(held, allowed=True)
+        self._update_bench_contacts()
         self.in_bin = self._objects_in_bin()
         return ThrowResult(
             target=target, target_compartment=target_compartment, requested_speed=speed,
@@ -521,39 +685,67 @@ class GraspThrowSimulator:
             success=success, landing_error=error, wrench_trace=trace_arr[idx], truth=truth,
         )
 
-    def _fly_and_land(self, obj: int, q_end: np.ndarray) -> dict:
-        """Simulate until the thrown object rests; record its first contact and resting place."""
-        cell, d, model = self.cell, self.data, self.cell.model
-        if obj < 0:
-            self._run(planning.hold(q_end, 0.2, self.dt))
-            return {"first_contact": np.full(3, np.nan), "rest_position": np.full(3, np.nan),
-                    "rest_compartment": -1, "flight_time": float("nan")}
-        body = int(cell.object_body_ids[obj])
-        gripper_bodies = {int(model.body(n).id) for n in ("gripper_base", "left_finger", "right_finger")}
-        first: dict = {}
-        check = max(1, int(0.05 / self.dt))
-        still = [0]
+    def _fly_and_land(self, obj: int, arm_path: planning.JointTrajectory) -> dict:
+        """Simulate until the thrown object rests; record its first contact and resting place.
 
-        def watch(k: int) -> bool:
-            if not first:
-                for c in range(d.ncon):
-                    b1 = int(model.geom_bodyid[d.contact.geom1[c]])
-                    b2 = int(model.geom_bodyid[d.contact.geom2[c]])
-                    if body in (b1, b2) and not ({b1, b2} & gripper_bodies):
-                        first.update(first_contact=d.contact.pos[c].copy(), flight_time=(k + 1) * self.dt)
-                        break
-            elif (k + 1) % check == 0:
-                still[0] = still[0] + 1 if np.linalg.norm(d.cvel[body, 3:]) < 0.02 else 0
-                return still[0] >= 3
+        The arm does not wait for the landing: it follows `arm_path` (back toward the bin)
+        while the object flies, as a real cell would, then holds.
+        """
+        cell, d, model = self.cell, self.data, self.cell.model
+        timeout = self.config.throw.flight_timeout
+        if obj < 0:
+            self._run(arm_path)
+            return {"first_contact": np.full(3, np.nan), "rest_position": np.full(3, np.nan),
+                    "rest_compartment": -1, "flight_time": float("nan"),
+                    "com_at_first_contact": np.full(3, np.nan)}
+        body = int(cell.object_body_ids[obj])
+        gripper_bodies = self._gripper_bodies
+        first: dict = {}
+        still = [0]
+        steps = [0]
+
+        def touched_down() -> bool:
+            for c in range(d.ncon):
+                b1 = int(model.geom_bodyid[d.contact.geom1[c]])
+                b2 = int(model.geom_bodyid[d.contact.geom2[c]])
+                if body in (b1, b2) and not ({b1, b2} & gripper_bodies):
+                    first.update(first_contact=d.contact.pos[c].copy(),
+                                 flight_time=steps[0] * self.dt,
+                                 com_at_first_contact=d.xipos[body].copy())
+                    return True
             return False
 
-        self._run(planning.hold(q_end, self.config.throw.flight_timeout, self.dt), on_step=watch)
+        def watch(n: int = 1) -> bool:
+            """Once per step in flight; every 25 steps after touch-down: True once at rest."""
+            steps[0] += n
+            if not first:
+                touched_down()
+                return steps[0] * self.dt >= timeout
+            if steps[0] % 25 < n or n >= 25:
+                still[0] = still[0] + 1 if np.linalg.norm(d.cvel[body, 3:]) < 0.02 else 0
+            return still[0] >= 3 or steps[0] * self.dt >= timeout
+
+        done = [False]
+
+        def on_step(_k: int) -> bool:
+            done[0] = watch(1)
+            return done[0]
+
+        self._run(arm_path, on_step=on_step)
+        q_end = arm_path.q[-1]
+        remaining = timeout - steps[0] * self.dt
+        if not done[0] and not first and remaining > 0:  # still in the air: step by step
+            self._hold(q_end, remaining, on_chunk=lambda n: watch(1), chunk=1)
+        remaining = timeout - steps[0] * self.dt
+        if first and still[0] < 3 and remaining > 0:
+            self._hold(q_end, remaining, on_chunk=lambda n: watch(25), chunk=25)
         rest = d.xipos[body].copy()
         box = cell.box
         in_box = rest[2] < box.floor_height + self.config.box.wall_height
         return {
             "first_contact": first.get("first_contact", np.full(3, np.nan)),
             "flight_time": first.get("flight_time", float("nan")),
+            "com_at_first_contact": first.get("com_at_first_contact", np.full(3, np.nan)),
             "rest_position": rest,
             "rest_compartment": box.compartment_of(rest[:2]) if in_box else -1,
         }

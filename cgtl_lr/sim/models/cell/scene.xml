@@ -7,8 +7,11 @@
   <include file="../ur3/ur3.xml"/>
 
   <compiler angle="radian" autolimits="true"/>
-  <!-- implicitfast integrates the servo damping implicitly; elliptic cones hold grasps well. -->
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="5"/>
+  <!-- implicitfast integrates the servo damping implicitly; elliptic cones hold grasps well.
+       Sleeping lets objects at rest in the bin drop out of the computation until touched. -->
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="5">
+    <flag sleep="enable"/>
+  </option>
   <statistic center="0.2 0.35 0.2" extent="1.2" meansize="0.05"/>
 
   <visual>
@@ -38,10 +41,15 @@
         <geom type="box" rgba="0.30 0.45 0.60 1"/>
       </default>
     </default>
+    <!-- Contact bits: 1 fixed environment, 2 objects, 4 gripper, 8 workbench top as a plane,
+         16 workbench as a box. A plane is infinite, so only objects on the bench (the bin's
+         contents) collide with it: plane contacts are analytic and far cheaper than
+         box-cylinder ones. An object thrown or fallen off the bench switches to the box
+         (cgtl_lr.sim.simulator.GraspThrowSimulator._leave_bench); the surfaces are the same. -->
     <default class="object">
       <!-- condim 3 between objects; a pair takes the larger condim, so the finger pads still
            add torsional friction (condim 4) to every grasp. -->
-      <geom contype="2" conaffinity="3" group="0" condim="3" solref="0.004 1"
+      <geom contype="2" conaffinity="15" group="0" condim="3" solref="0.004 1"
             solimp="0.95 0.99 0.001"/>
     </default>
   </default>
@@ -53,6 +61,8 @@
     <geom name="floor" type="plane" size="3 3 0.02" pos="0 0 -0.30" material="table"
           class="environment"/>
     <geom name="workbench" type="box" size="0.475 0.45 0.15" pos="0.125 0 -0.15"
-          rgba="0.62 0.6 0.56 1" class="environment"/>
+          rgba="0.62 0.6 0.56 1" class="environment" contype="16"/>
+    <geom name="workbench_top" type="plane" size="0.475 0.45 0.01" pos="0.125 0 0"
+          class="environment" contype="8" rgba="0 0 0 0"/>
   </worldbody>
 </mujoco>

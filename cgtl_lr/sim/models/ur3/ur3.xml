@@ -27,7 +27,7 @@
         <geom type="cylinder" rgba="0.22 0.42 0.66 1"/>
       </default>
       <default class="gripper">
-        <geom contype="4" conaffinity="3" group="3" condim="4" friction="1.0 0.01 0.0005"
+        <geom contype="4" conaffinity="11" group="3" condim="4" friction="1.0 0.01 0.0005"
               solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.15 0.15 0.17 1"/>
         <default class="finger_joint">
           <joint type="slide" axis="0 1 0" range="0 0.0425" damping="200" armature="0.01" solreflimit="0.002 1"

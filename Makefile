@@ -1,0 +1,32 @@
+# Two commands do all the set-up on a fresh clone:
+#   make run    the main job on the embedded default (creates .venv/ and installs first)
+#   make test   the test suite (creates .venv/ and installs first); .ci/run runs exactly this
+# Everything else is optional.
+
+PYTHON ?= $(shell command -v python3.12 2>/dev/null || echo python3.12)
+VENV := .venv
+STAMP := $(VENV)/.installed
+
+.PHONY: run test bench venv clean-venv
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 12), sys.version' 2>/dev/null || \
+	  { echo "cgtl_lr needs Python 3.12 (pinned in .python-version); set PYTHON=/path/to/python3.12"; exit 1; }
+	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet -e ".[test]"
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/cgtl-demo
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest
+
+bench: $(STAMP)
+	$(VENV)/bin/python benchmarks/bench_sim.py
+	$(VENV)/bin/python benchmarks/bench_pead.py
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,163 @@
+"""Grasp, weigh, throw, land: the primitives behave like the physical cell they stand for."""
+
+import numpy as np
+import pytest
+
+from cgtl_lr.policies.scripted import HeuristicPolicy, principal_angle
+from cgtl_lr.sim import kinematics as kin
+from cgtl_lr.sim.calibration import fitted_linear_k
+from cgtl_lr.sim.config import DragConfig
+from cgtl_lr.sim.simulator import InvalidAction
+
+from conftest import isolated, object_pixels
+
+
+def heuristic_grasp(sim, seed, tries=4):
+    policy = HeuristicPolicy(seed=seed)
+    for _ in range(tries):
+        choice = policy.choose_grasp(sim.observe().height)
+        result = sim.grasp(choice.pixel, choice.rotation)
+        if result.success:
+            return result
+    return result
+
+
+def grasped(obj, first_seed, **scene):
+    """A bin with `obj` alone, already grasped (the first drop the heuristic can pick)."""
+    for seed in range(first_seed, first_seed + 10):
+        sim = isolated(obj, seed=seed, **scene)
+        if heuristic_grasp(sim, seed).success:
+            return sim
+    raise AssertionError(f"no successful grasp of {obj.name} in 10 drops")
+
+
+def test_heuristic_grasp_succeeds_on_an_isolated_box(seen_objects):
+    block = seen_objects["wooden_block"]
+    successes = 0
+    for seed in range(20):
+        sim = isolated(block, seed=seed)
+        choice = HeuristicPolicy(seed=seed).choose_grasp(sim.observe().height)
+        result = sim.grasp(choice.pixel, choice.rotation)
+        successes += result.success
+        if result.success:
+            assert result.truth["object_name"] == "wooden_block"
+    assert successes / 20 > 0.9
+
+
+@pytest.fixture(scope="module")
+def thrown(seen_objects):
+    """Every seen object, alone in the bin, grasped by the heuristic and thrown once."""
+    out = {}
+    for i, (name, obj) in enumerate(sorted(seen_objects.items())):
+        for seed in (i, i + 100, i + 200, i + 300):  # a new drop when a pose defeats the heuristic
+            sim = isolated(obj, seed=seed)
+            grasp = heuristic_grasp(sim, seed)
+            if grasp.success:
+                break
+        assert grasp.success, f"no successful grasp of {name}"
+        target = sim.compartment_target(i % 8)
+        throw = sim.throw(target, 1.1 * sim.ideal_speed(target), i % 8)
+        out[name] = (sim, grasp, throw)
+    return out
+
+
+def test_measured_mass_within_3_g_for_every_seen_object(thrown):
+    for name, (sim, grasp, _) in thrown.items():
+        true = sim.cell.model.body_mass[sim.cell.object_body_ids[0]]
+        assert abs(grasp.mass - true) < 0.003, f"{name}: {grasp.mass * 1000:.1f} g vs {true * 1000:.1f} g"
+        # The tare carries the configured bias: the sensor is not ideal.
+        gripper = sim.cell.model.body("gripper_base").id
+        weight = sim.cell.model.body_subtreemass[gripper] * 9.81
+        assert grasp.wrench_tare[2] == pytest.approx(weight + sim.config.sensor.force_bias[2], abs=0.05)
+
+
+def test_fitted_linear_drag_spans_the_papers_range(thrown):
+    ks = {}
+    for name, (sim, _, throw) in thrown.items():
+        ks[name] = fitted_linear_k(throw.truth, sim.cell.model.body_mass[sim.cell.object_body_ids[0]])
+    values = np.array([k for k in ks.values() if np.isfinite(k)])
+    assert len(values) >= 12, ks
+    assert values.min() >= 0.01 and values.max() <= 0.11, ks  # paper: 0.01-0.1 N s/m
+    assert values.min() < 0.02 and values.max() > 0.075, ks   # spans it
+    assert 0.045 < np.median(values) < 0.075, ks              # mostly near 0.06
+    # Not exactly linear: the fitted k exceeds the spec's linear part (quadratic share).
+    for name, (sim, _, _) in thrown.items():
+        if np.isfinite(ks[name]):
+            assert ks[name] > sim.cell.objects[0].aero.k_linear * 0.9
+
+
+def test_detected_landing_within_1_cm_of_physics(thrown):
+    checked = 0
+    for name, (sim, _, throw) in thrown.items():
+        obj = sim.cell.objects[0]
+        symmetric = np.linalg.norm(obj.center_of_mass) < 1e-3
+        rest = throw.truth["rest_position"]
+        if not (symmetric and throw.landing.detected and throw.truth["rest_compartment"] >= 0):
+            continue
+        error = np.linalg.norm(throw.landing.position[:2] - rest[:2])
+        assert error < 0.01, f"{name}: detected {throw.landing.position} vs rest {rest}"
+        assert throw.truth["detected_compartment"] == throw.truth["rest_compartment"]
+        checked += 1
+    assert checked >= 4
+
+
+def test_throw_lands_shorter_with_drag(seen_objects):
+    obj = seen_objects["hex_nut"]
+    reach = {}
+    for drag in (True, False):
+        sim = grasped(obj, 3, drag=DragConfig(enabled=drag))
+        target = sim.compartment_target(5)
+        throw = sim.throw(target, 1.3, 5)
+        landing = throw.truth["com_at_first_contact"]
+        release = throw.truth["release"]["position"]
+        reach[drag] = np.linalg.norm(landing[:2] - release[:2])
+    assert reach[True] < reach[False] - 0.03  # drag matters: several centimetres
+
+
+def test_off_centre_stick_grasp_changes_the_throw(seen_objects):
+    rod = seen_objects["steel_rod"]
+    landed = {}
+    for offset_mm in (0, -45, 45):
+        sim = isolated(rod, seed=7)
+        xs, ys = object_pixels(sim)
+        axis = principal_angle(ys, xs)
+        centre = np.array([xs.mean(), ys.mean()])
+        shift = offset_mm / 1000 / sim.renderer.heightmap_geometry.resolution
+        pixel = np.round(centre + shift * np.array([np.cos(axis), -np.sin(axis)])).astype(int)
+        rotation = int(np.round(((axis + np.pi / 2) % np.pi) / (np.pi / 18))) % 18
+        grasp = sim.grasp(pixel, rotation)
+        assert grasp.success, offset_mm
+        target = sim.compartment_target(6)
+        throw = sim.throw(target, 1.35, 6)
+        landing = throw.truth["com_at_first_contact"]
+        landed[offset_mm] = np.linalg.norm(landing[:2])  # distance from the robot base
+    spread = max(landed.values()) - min(landed.values())
+    assert abs(landed[45] - landed[0]) > 0.01 and abs(landed[-45] - landed[0]) > 0.01, landed
+    # Gripping near one end throws the rod farther than gripping it at its centre of mass.
+    assert max(landed[45], landed[-45]) > landed[0] + 0.01, landed
+    assert spread > 0.02
+
+
+def test_over_speed_throw_is_flagged_and_slowed(seen_objects):
+    sim = grasped(seen_objects["tennis_ball"], 1)
+    throw = sim.throw(sim.compartment_target(4), 3.5, 4)
+    assert throw.overspeed
+    assert throw.executed_speed == pytest.approx(throw.max_feasible_speed)
+    assert 1.2 < throw.executed_speed < 3.5
+    # The arm really moved no faster than the UR3 allows (tracking overshoot included).
+    assert throw.truth["peak_joint_speed_ratio"] <= 1.05
+
+
+def test_bad_actions_raise_clear_errors_and_leave_the_cell_usable(seen_objects):
+    sim = isolated(seen_objects["wooden_block"], seed=2)
+    before = sim.data.qpos.copy()
+    for pixel, rotation, field in [((224, 10), 0, "grasp pixel"), ((-1, 5), 0, "grasp pixel"),
+                                   ((10, 10), 18, "rotation index"), ((10, 10), -1, "rotation index"),
+                                   ((float("nan"), 3), 0, "grasp pixel"), ((10, 10), 2.5, "rotation index")]:
+        with pytest.raises(InvalidAction, match=field):
+            sim.grasp(pixel, rotation)
+    for speed in (float("nan"), -1.0, 0.0, "fast"):
+        with pytest.raises(InvalidAction, match="release speed"):
+            sim.throw(sim.compartment_target(0), speed)
+    np.testing.assert_array_equal(sim.data.qpos, before)  # nothing moved
+    assert heuristic_grasp(sim, 2).success  # and it still works

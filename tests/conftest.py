@@ -32,3 +32,22 @@ def object_pixels(sim: GraspThrowSimulator, index: int = 0) -> tuple[np.ndarray,
     seg = sim.observe(with_segmentation=True).segmentation
     ys, xs = np.nonzero(seg == index)
     return xs, ys
+
+
+def tiny_record_config(root, *, episodes=2, attempts=3, objects=3, seed=0, **kw):
+    from cgtl_lr.recorders.config import DatasetRecordConfig, EpisodeConfig, RecordConfig
+
+    return RecordConfig(
+        dataset=DatasetRecordConfig(repo_id="local/tiny", root=str(root), num_episodes=episodes),
+        episode=EpisodeConfig(max_attempts=attempts), scene=SceneConfig(num_objects=objects),
+        seed=seed, progress=False, **kw)
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """A small recorded dataset (2 bin sessions of up to 3 attempts), recorded once."""
+    from cgtl_lr.recorders.recorder import record
+
+    root = tmp_path_factory.mktemp("recorded") / "tiny"
+    summary = record(tiny_record_config(root))
+    return root, summary

@@ -161,3 +161,14 @@ def test_bad_actions_raise_clear_errors_and_leave_the_cell_usable(seen_objects):
             sim.throw(sim.compartment_target(0), speed)
     np.testing.assert_array_equal(sim.data.qpos, before)  # nothing moved
     assert heuristic_grasp(sim, 2).success  # and it still works
+
+
+def test_grasp_mask_is_the_grasped_object(thrown):
+    """The heightmap-difference mask (what a real cell computes) covers the lifted object."""
+    ious = []
+    for name, (sim, grasp, _) in thrown.items():
+        truth = grasp.truth["segmentation_before"] == 0  # the only object, before the grasp
+        mask = grasp.object_mask.astype(bool)
+        ious.append((mask & truth).sum() / max(1, (mask | truth).sum()))
+    assert np.median(ious) > 0.8, ious
+    assert min(ious) > 0.4, ious

@@ -8,10 +8,11 @@ what a real robot sees (the heightmap, the measured mass) plus the cell's throw 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
+
+from cgtl_lr.policies.base import GraspDecision, ThrowDecision
+
 
 GRAVITY = 9.81
 
@@ -76,12 +77,6 @@ def finger_clearance(height: np.ndarray, pixel, angle: float, resolution: float,
     return worst
 
 
-@dataclass
-class GraspChoice:
-    pixel: tuple[int, int]
-    rotation: int
-
-
 class HeuristicPolicy:
     """Random object, grasp at its middle with the fingers closing across its long axis."""
 
@@ -101,11 +96,11 @@ class HeuristicPolicy:
         if seed is not None:
             self.rng = np.random.default_rng(seed)
 
-    def choose_grasp(self, height: np.ndarray) -> GraspChoice:
+    def _choose_grasp(self, height: np.ndarray) -> GraspDecision:
         labels, regions = object_regions(height)
         size = height.shape[0]
         if not regions:  # nothing visible: probe the middle of the bin
-            return GraspChoice((size // 2, size // 2), 0)
+            return GraspDecision((size // 2, size // 2), 0)
         label, _, _ = regions[int(self.rng.integers(len(regions)))]
         ys, xs = np.nonzero(labels == label)
         # Grasp near the region's middle: the closest region pixel to its centroid, jittered.
@@ -125,31 +120,41 @@ class HeuristicPolicy:
                       for r in order}
         for r in order:
             if clearances[r] <= tip + 0.005:
-                return GraspChoice((u, v), r)
+                return GraspDecision((u, v), r)
         # Nothing is clear: take the least obstructed angle (nearest the preferred on ties).
-        return GraspChoice((u, v), min(order, key=lambda r: clearances[r]))
+        return GraspDecision((u, v), min(order, key=lambda r: clearances[r]))
 
     def choose_speed(self, geometry: dict, mass: float) -> float:
         return ideal_projectile_speed(geometry["distance"], geometry["height"], geometry["elevation"])
 
+    # The GraspThrowPolicy protocol (cgtl_lr.policies.base).
+    def choose_grasp(self, observation) -> GraspDecision:
+        """A grasp from an env observation (or directly from a depth heightmap)."""
+        height = observation["depth"][..., 0] if isinstance(observation, dict) else observation
+        return self._choose_grasp(np.asarray(height))
+
+    def choose_throw(self, observation: dict, grasp: GraspDecision, geometry: dict) -> ThrowDecision:
+        v = self.choose_speed(geometry, float(np.asarray(observation["mass"]).reshape(-1)[0]))
+        return ThrowDecision(speed=v, reference_speed=v, compensation_speed=0.0)
+
     def act(self, observation: dict, geometry: dict) -> dict:
         """One env action for the current phase (Gymnasium dict action)."""
         if int(observation["phase"]) == 0:
-            g = self.choose_grasp(observation["depth"][..., 0])
+            g = self.choose_grasp(observation)
             return {"grasp_pixel": np.array(g.pixel), "rotation": g.rotation,
                     "speed": np.zeros(1, np.float32)}
-        v = self.choose_speed(geometry, float(observation["mass"][0]))
+        v = self.choose_throw(observation, None, geometry).speed
         return {"grasp_pixel": np.zeros(2, int), "rotation": 0, "speed": np.array([v], np.float32)}
 
 
 class RandomPolicy(HeuristicPolicy):
-    """Uniform grasp pixel and rotation; release speed uniform in [0.5, 2.5] m/s."""
+    """Uniform grasp pixel and rotation; release speed uniform in [0.5, 2.5] m/s (v_r = it)."""
 
     name = "random"
 
-    def choose_grasp(self, height: np.ndarray) -> GraspChoice:
+    def _choose_grasp(self, height: np.ndarray) -> GraspDecision:
         size = height.shape[0]
-        return GraspChoice((int(self.rng.integers(size)), int(self.rng.integers(size))),
+        return GraspDecision((int(self.rng.integers(size)), int(self.rng.integers(size))),
                            int(self.rng.integers(self.rotations)))
 
     def choose_speed(self, geometry: dict, mass: float) -> float:

@@ -66,6 +66,10 @@ class GraspThrowEnv(gym.Env):
     def target(self) -> np.ndarray:
         return self.sim.compartment_target(self._target_compartment)
 
+    @property
+    def target_compartment(self) -> int:
+        return self._target_compartment
+
     def throw_geometry(self, target=None) -> dict:
         """p0, alpha, release point and distance/height to `target` (default: the current one)."""
         return self.sim.throw_geometry(self.target if target is None else target)

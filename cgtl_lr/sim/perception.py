@@ -21,23 +21,31 @@ def mass_from_wrench(tare: np.ndarray, loaded: np.ndarray, g: float = GRAVITY) -
     return float((loaded[2] - tare[2]) / g)
 
 
-def grasp_mask(height_before: np.ndarray, height_after: np.ndarray,
-               threshold: float = 0.004, min_area: int = 12) -> np.ndarray:
-    """Pixels where the heightmap dropped by more than `threshold` metres after the grasp.
+def grasp_mask(height_before: np.ndarray, height_after: np.ndarray, grasp_pixel,
+               threshold: float = 0.002, min_area: int = 12, max_distance: float = 20.0) -> np.ndarray:
+    """The grasped object's pixels: where the heightmap dropped by more than `threshold`
+    metres after the grasp, in the connected region at (or nearest) the grasp pixel.
 
-    The largest connected region is the object that left the bin; small speckles (an object
-    nudged by a finger) are dropped. Returns a (H, W) uint8 mask of 0/1.
+    Other regions that changed (a neighbour nudged by a finger, a ball still rolling) are
+    not the grasped object, whatever their size. Returns a (H, W) uint8 mask of 0/1, all 0
+    when no region lies within `max_distance` pixels of the grasp.
     """
     drop = (np.asarray(height_before) - np.asarray(height_after)) > threshold
     drop = cv2.morphologyEx(drop.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     count, labels, stats, _ = cv2.connectedComponentsWithStats(drop, connectivity=8)
+    empty = np.zeros_like(drop)
     if count <= 1:
-        return np.zeros_like(drop)
-    areas = stats[1:, cv2.CC_STAT_AREA]
-    best = 1 + int(np.argmax(areas))
-    if areas[best - 1] < min_area:
-        return np.zeros_like(drop)
-    return (labels == best).astype(np.uint8)
+        return empty
+    u, v = int(grasp_pixel[0]), int(grasp_pixel[1])
+    ys, xs = np.nonzero(labels)
+    distance = np.hypot(xs - u, ys - v)
+    nearest = int(np.argmin(distance))
+    if distance[nearest] > max_distance:
+        return empty
+    label = labels[ys[nearest], xs[nearest]]
+    if stats[label, cv2.CC_STAT_AREA] < min_area:
+        return empty
+    return (labels == label).astype(np.uint8)
 
 
 @dataclass

@@ -366,6 +366,21 @@ class GraspThrowSimulator:
         self._observed = (self._step_count, hm)
         return hm
 
+    def _observe_without(self, obj: int) -> Heightmap:
+        if obj < 0:
+            return self.observe()
+        model = self.cell.model
+        start, end = self.cell.object_geom_ranges[obj]
+        groups = model.geom_group[start:end].copy()
+        model.geom_group[start:end] = 5  # a group no camera of the cell renders
+        try:
+            t0 = time.perf_counter()
+            hm = self.renderer.heightmap(self.data, self.rng)
+            self.timing["render"] += time.perf_counter() - t0
+        finally:
+            model.geom_group[start:end] = groups
+        return hm
+
     def landing_camera(self) -> PinholeCamera:
         cell = self.cell
         size = self.config.camera.landing_size
@@ -520,8 +535,10 @@ class GraspThrowSimulator:
         # As a real cell judges it: the fingers stopped on something, and it was lifted.
         success = width > cfg.gripper.success_min_width and mass > cfg.gripper.success_min_mass
         held = self._held_object()
-        after = self.observe()
-        mask = grasp_mask(before.height, after.height)
+        # As on a real cell the heightmap after the grasp is taken with the arm, and what it
+        # holds, out of the camera's view: the held object is left out of this render.
+        after = self._observe_without(held if success else -1)
+        mask = grasp_mask(before.height, after.height, (u, v))
         truth = {
             "held_object": held,
             "object_name": cell.objects[held].name if held >= 0 else "",

@@ -894,7 +894,9 @@ class LocalHub:
     def _check_token(self, request: _Request) -> None:
         if request.token is not None and self.accepted_tokens is not None and request.token not in self.accepted_tokens:
             raise HubError(401, "Invalid credentials in Authorization header")
-        if self.require_token and request.token is None:
+        # Like the Hub, YAML validation is open to anonymous callers (huggingface_hub's
+        # RepoCard.validate sends no token).
+        if self.require_token and request.token is None and request.raw_path != "/api/validate-yaml":
             raise HubError(401, "Authentication required: this LocalHub was started with require_token=True")
 
     def _readable_repo(self, request: _Request, repo_type: str, repo_id: str) -> dict[str, Any]:

@@ -1,0 +1,1 @@
+"""Datasets stage: the grasp-throw dataset contract, validation, Hub publishing, inspection."""

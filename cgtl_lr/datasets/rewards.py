@@ -1,0 +1,35 @@
+"""Rewards stored in a dataset: the grasp agent's r_g (paper Eq. 14) and the throw's r_t.
+
+The paper's Eq. 15 gives the landing distance d, which is a cost. The throw performance is
+r_t = exp(-d / sigma): 1 for a landing on the target, 1/e at sigma (default 5 cm, about half a
+compartment), and 0 when no landing was seen. r_g = r_0 + w * r_t after a successful grasp,
+0 otherwise. Learners may recompute both from `complementary_info.landing_error` with their
+own weights (cgtl_lr keeps the raw distance for that reason).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass
+class RewardConfig:
+    grasp_reward: float = 1.0  # r_0, the primary reward of a successful grasp
+    throw_weight: float = 1.0  # w, the weight of the throw performance in r_g
+    distance_scale: float = 0.05  # sigma [m] of r_t = exp(-d / sigma)
+    include_throw: bool = True  # False gives CGTL-minus's grasp reward (no throw term)
+
+
+def throw_performance(landing_error: float, cfg: RewardConfig) -> float:
+    """r_t in [0, 1] from the landing distance d [m] (NaN: not detected -> 0)."""
+    if landing_error is None or not math.isfinite(landing_error):
+        return 0.0
+    return math.exp(-max(0.0, landing_error) / cfg.distance_scale)
+
+
+def grasp_reward(grasp_success: bool, throw_reward: float, cfg: RewardConfig) -> float:
+    """r_g of Eq. 14."""
+    if not grasp_success:
+        return 0.0
+    return cfg.grasp_reward + (cfg.throw_weight * throw_reward if cfg.include_throw else 0.0)

@@ -1,0 +1,47 @@
+"""Build a grasp-throw policy by type, or load a trained one from its checkpoint directory."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cgtl_lr.policies.base import GraspThrowPolicy
+from cgtl_lr.policies.scripted import HeuristicPolicy, RandomPolicy
+
+SCRIPTED = {"heuristic": HeuristicPolicy, "random": RandomPolicy}
+
+
+def _trained_policy_classes() -> dict:
+    """Trained policy types (lerobot PreTrainedPolicy subclasses) by their config type."""
+    from cgtl_lr.policies import registry
+
+    return registry.trained_policy_classes()
+
+
+def make_policy(policy_type: str = "heuristic", path: str | None = None, *, seed: int | None = None,
+                device: str = "cpu", rotations: int = 18) -> GraspThrowPolicy:
+    if path:
+        return load_trained_policy(path, device=device)
+    if policy_type in SCRIPTED:
+        return SCRIPTED[policy_type](rotations=rotations, seed=seed)
+    trained = sorted(_trained_policy_classes())
+    raise ValueError(
+        f"policy.type: expected one of {sorted(SCRIPTED)} (no training needed) or, with "
+        f"--policy.path=CHECKPOINT, a trained policy {trained}; got {policy_type!r}")
+
+
+def load_trained_policy(path: str | Path, device: str = "cpu") -> GraspThrowPolicy:
+    """A policy saved with `save_pretrained` (a directory holding config.json and weights)."""
+    path = Path(path)
+    config_file = path / "config.json"
+    if not config_file.is_file():
+        raise FileNotFoundError(f"policy.path: expected a checkpoint directory with config.json, got {path}")
+    policy_type = json.loads(config_file.read_text()).get("type")
+    classes = _trained_policy_classes()
+    if policy_type not in classes:
+        raise ValueError(f"policy.path: {config_file} has type {policy_type!r}; known trained "
+                         f"policy types: {sorted(classes)}")
+    policy = classes[policy_type].from_pretrained(str(path))
+    policy.to(device)
+    policy.eval()
+    return policy

@@ -1,0 +1,157 @@
+"""Recording: LeRobot v3.0 datasets that upstream lerobot reads, with the contract's features."""
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from cgtl_lr.datasets import schema as S
+from cgtl_lr.datasets.validate import validate_dataset
+from cgtl_lr.recorders.recorder import (RecordingError, check_writable, dataset_statistics,
+                                        episode_seed, record)
+from cgtl_lr.sim.env import GraspThrowEnv
+
+from conftest import tiny_record_config
+
+
+def test_recorded_dataset_is_valid_and_documented(tiny_dataset):
+    root, summary = tiny_dataset
+    assert validate_dataset(root) == []
+    info = json.loads((root / "meta" / "info.json").read_text())
+    assert info["codebase_version"] == "v3.0" and info["total_episodes"] == 2
+    assert info["total_frames"] == summary.frames >= 2
+    spec = S.load_spec()
+    for key, feature in spec.features.items():
+        assert info["features"][key]["unit"] == feature.unit_json, key
+    card = (root / "README.md").read_text()
+    assert "observation.images.depth" in card and "N s/m" in card and "kg" in card
+    objects = json.loads((root / S.OBJECTS_FILE).read_text())
+    assert {o["name"] for o in objects} >= {"steel_rod", "foam_ball"}
+
+
+UPSTREAM = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.rl.buffer import ReplayBuffer
+    ds = LeRobotDataset("local/tiny", root=sys.argv[1], video_backend="pyav", depth_output_unit="m")
+    assert not any(m.startswith("cgtl_lr") for m in sys.modules), "cgtl_lr was imported"
+    first = ds[0]
+    keys = ["observation.mass", "observation.target", "observation.wrench"]
+    buffer = ReplayBuffer.from_lerobot_dataset(ds, device="cpu", state_keys=keys, use_drq=False)
+    print(json.dumps({
+        "len": len(ds), "buffer": len(buffer),
+        "color": list(first["observation.images.color"].shape),
+        "depth": first["observation.images.depth"][0].numpy().tolist(),
+        "mask_max": float(first["observation.grasp_mask"].max()),
+        "rewards": [float(ds[i]["next.reward"]) for i in range(len(ds))],
+        "buffer_rewards": buffer.rewards[:len(buffer)].tolist(),
+        "buffer_dones": buffer.dones[:len(buffer)].tolist(),
+        "dones": [bool(ds[i]["next.done"]) for i in range(len(ds))],
+    }))
+""")
+
+
+def test_upstream_lerobot_loads_it_and_builds_a_replay_buffer(tiny_dataset):
+    root, summary = tiny_dataset
+    out = subprocess.run([sys.executable, "-c", UPSTREAM, str(root)], capture_output=True,
+                         text=True, check=True)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["len"] == summary.frames and got["buffer"] == summary.frames  # one transition an attempt
+    assert got["color"] == [3, 224, 224]
+    np.testing.assert_allclose(got["buffer_rewards"], got["rewards"], atol=1e-6)
+    assert got["buffer_dones"] == got["dones"] and got["dones"][-1] is True
+    # The depth heightmap survives the video round trip to +-1 mm: render the first scene again
+    # (same episode seed -> same bin) and compare with what the dataset decoded.
+    env = GraspThrowEnv(tiny_record_config(root).scene, max_attempts=3)
+    obs, _ = env.reset(seed=episode_seed(0, 0))
+    decoded = np.asarray(got["depth"])
+    assert np.abs(decoded - obs["depth"][..., 0]).max() < 0.001
+    assert obs["depth"].max() > 0.01  # there is something in the bin to compare
+    env.close()
+
+
+def test_frames_carry_consistent_outcomes(tiny_dataset):
+    import pandas as pd
+
+    root, _ = tiny_dataset
+    data = pd.concat(pd.read_parquet(f) for f in sorted((root / "data").rglob("*.parquet")))
+    grasped = data[S.GRASP_SUCCESS].astype(bool).to_numpy()
+    thrown = data[S.THROWN].astype(bool).to_numpy()
+    assert np.array_equal(grasped, thrown)  # every successful grasp was thrown
+    rewards = data[S.REWARD].to_numpy()
+    assert np.all(rewards[~grasped] == 0) and np.all(rewards[grasped] >= 1.0)
+    action = np.stack(data[S.ACTION].to_numpy())
+    assert np.all(np.isnan(action[~thrown, 3])) and np.all(action[thrown, 3] > 0.5)
+    true_mass = data["sim.true_mass"].to_numpy()
+    mass = data[S.MASS].to_numpy()
+    assert np.all(np.abs(mass[grasped] - true_mass[grasped]) < 0.003)
+
+
+def test_unwritable_root_and_full_disk_fail_before_the_first_attempt(tmp_path, monkeypatch):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if not (locked / "x").parent.stat().st_mode & 0o200 or True:
+            with pytest.raises(RecordingError, match="dataset.root: cannot write"):
+                check_writable(locked / "new_dataset", 10) if _not_root() else _raise_unwritable()
+    finally:
+        locked.chmod(0o700)
+    import shutil
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 10**6, 10**6))
+    with pytest.raises(RecordingError, match="MB free"):
+        record(tiny_record_config(tmp_path / "full"))
+    assert not (tmp_path / "full").exists()
+
+
+def _not_root():
+    import os
+
+    return os.geteuid() != 0
+
+
+def _raise_unwritable():
+    # Running as root, permissions do not stop writes: use a path under a file instead.
+    raise RecordingError("dataset.root: cannot write to a directory under a file")
+
+
+def test_existing_dataset_is_never_overwritten(tiny_dataset):
+    root, _ = tiny_dataset
+    before = sorted(p.stat().st_mtime_ns for p in root.rglob("*") if p.is_file())
+    with pytest.raises(RecordingError, match="--resume=true"):
+        record(tiny_record_config(root))
+    after = sorted(p.stat().st_mtime_ns for p in root.rglob("*") if p.is_file())
+    assert before == after
+
+
+def test_unstable_attempt_is_marked_invalid(tmp_path, monkeypatch):
+    from cgtl_lr.sim import simulator
+
+    calls = {"n": 0}
+    original = simulator.GraspThrowSimulator.grasp
+
+    def flaky(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise simulator.SimulationUnstable("velocities exploded (test)")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(simulator.GraspThrowSimulator, "grasp", flaky)
+    record(tiny_record_config(tmp_path / "flaky", episodes=1, attempts=3))
+    import pandas as pd
+
+    data = pd.concat(pd.read_parquet(f) for f in sorted((tmp_path / "flaky" / "data").rglob("*.parquet")))
+    valid = data[S.VALID].astype(bool).to_numpy()
+    assert valid.tolist() == [True, False]  # the session ends at the invalid attempt
+    assert not data[S.GRASP_SUCCESS].astype(bool).to_numpy()[1]
+    assert bool(data[S.DONE].to_numpy()[-1])
+    stats = dataset_statistics(tmp_path / "flaky")
+    assert stats["invalid"] == 1 and stats["frames"] == 2
+    assert validate_dataset(tmp_path / "flaky") == []

@@ -121,11 +121,13 @@ def check_writable(root: Path, expected_attempts: int) -> None:
 class ShardRecorder:
     """Records a list of episode ids into one LeRobotDataset (a shard or the final dataset)."""
 
-    def __init__(self, cfg: RecordConfig, root: Path, repo_id: str, progress=None):
+    def __init__(self, cfg: RecordConfig, root: Path, repo_id: str, progress=None,
+                 encoder_threads: int | None = None):
         self.cfg = cfg
         self.root = Path(root)
         self.repo_id = repo_id
         self.progress = progress  # callable(event: dict) or None
+        self.encoder_threads = encoder_threads  # None: the codecs' own choice
         self.spec = S.load_spec()
 
     # The dataset on disk --------------------------------------------------------------
@@ -139,14 +141,15 @@ class ShardRecorder:
         return LeRobotDataset.create(
             self.repo_id, fps=self.spec.fps, features=self._features(), root=self.root,
             robot_type=self.spec.robot_type, use_videos=True, rgb_encoder=rgb, depth_encoder=depth,
-            video_backend=self.cfg.dataset.video_backend)
+            video_backend=self.cfg.dataset.video_backend, encoder_threads=self.encoder_threads)
 
     def _resume(self):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         rgb, depth = encoders(self.cfg.dataset.rgb_crf)
         return LeRobotDataset.resume(self.repo_id, root=self.root, rgb_encoder=rgb,
-                                     depth_encoder=depth, video_backend=self.cfg.dataset.video_backend)
+                                     depth_encoder=depth, video_backend=self.cfg.dataset.video_backend,
+                                     encoder_threads=self.encoder_threads)
 
     def recorded_episodes(self) -> int:
         """Finished episodes: those of the last checkpoint plus those in the journal."""
@@ -376,10 +379,16 @@ class _Progress:
         self.bar.close()
 
 
-def _shard_worker(cfg: RecordConfig, shard_root: str, repo_id: str, episode_ids: list[int], queue) -> dict:
+def _shard_worker(cfg: RecordConfig, shard_root: str, repo_id: str, episode_ids: list[int], queue,
+                  threads: int) -> dict:
+    # N workers share the cores: software GL, the video encoders and BLAS each get a share,
+    # not a thread per core each (which would make N workers slower than one).
+    for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(threads)
     import cgtl_lr  # noqa: F401  (GL backend in the fresh process)
 
-    recorder = ShardRecorder(cfg, Path(shard_root), repo_id, progress=queue.put)
+    recorder = ShardRecorder(cfg, Path(shard_root), repo_id, progress=queue.put,
+                             encoder_threads=threads)
     return recorder.record(episode_ids)
 
 
@@ -437,8 +446,9 @@ def _record_sharded(cfg: RecordConfig, root: Path, episode_ids: list[int], on_ev
     bar = _Progress(len(episode_ids), cfg.progress and on_event is None, initial=done)
     progress = on_event or bar
     with ctx.Pool(cfg.workers) as pool:
+        threads = max(1, (os.cpu_count() or 1) // cfg.workers)
         jobs = [pool.apply_async(_shard_worker, (cfg, str(s), f"{cfg.dataset.repo_id}_shard{i}",
-                                                 ids, queue))
+                                                 ids, queue, threads))
                 for i, (s, ids) in enumerate(zip(shards, assignments)) if ids]
         while not all(j.ready() for j in jobs):
             while not queue.empty():
@@ -449,6 +459,7 @@ def _record_sharded(cfg: RecordConfig, root: Path, episode_ids: list[int], on_ev
         results = [j.get() for j in jobs]  # re-raises a worker's error here
     bar.close()
     used = [s for s, ids in zip(shards, assignments) if ids]
+    quiet_video_encoders()
     aggregate_datasets(repo_ids=[f"{cfg.dataset.repo_id}_shard{i}" for i in range(len(used))],
                        aggr_repo_id=cfg.dataset.repo_id, roots=used, aggr_root=root)
     for extra in (S.OBJECTS_FILE, CELL_FILE):  # our metadata, which aggregation does not know

@@ -1,0 +1,254 @@
+"""Train ARE-Net from a recorded grasp-throw dataset, and measure it (paper II-C, III-D, IV-C).
+
+Labels. For each thrown attempt whose landing was detected, k-bar is the air-resistance
+coefficient that explains it: PE-AD (Eqs. 5-6) solved for k with the executed release speed,
+the release angle, the measured mass, and the horizontal distance and relative height from the
+release point r to the detected landing. Attempts whose k-bar is not finite (no landing seen,
+landed farther than a drag-free throw could, ...) are left out and counted.
+
+Training. Smooth-L1 (Eq. 8) on the grasped object's pixels, Adam at 1e-3 with exponential
+learning-rate decay and gradient-norm clipping, a seeded 90/10 train/test split by attempt.
+Checkpoints are lerobot `save_pretrained` directories (loadable with `from_pretrained`,
+pushable with `push_to_hub`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cgtl_lr.datasets import schema as S
+from cgtl_lr.datasets.loading import Attempts, load_attempts
+from cgtl_lr.physics import drag_coefficient_with_reason, landing_distance
+
+logger = logging.getLogger(__name__)
+
+LABEL_COLUMNS = [S.MASS, S.ACTION, S.THROWN, S.LANDING_DETECTED, S.LANDING_POSITION,
+                 "complementary_info.executed_speed", "complementary_info.release_position",
+                 "complementary_info.release_angle", S.VALID]
+
+
+@dataclass
+class ThrowGeometry:
+    """Per attempt: what PE-AD needs, from the robot-side features of the dataset."""
+
+    speed: np.ndarray
+    angle: np.ndarray
+    distance: np.ndarray  # horizontal, release point -> detected landing [m]
+    height: np.ndarray  # landing z - release z [m]
+    mass: np.ndarray
+
+
+def throw_geometry(attempts: Attempts) -> ThrowGeometry:
+    release = attempts.column("complementary_info.release_position").astype(float)
+    landing = attempts.column(S.LANDING_POSITION).astype(float)
+    return ThrowGeometry(
+        speed=attempts.column("complementary_info.executed_speed").astype(float).reshape(-1),
+        angle=attempts.column("complementary_info.release_angle").astype(float).reshape(-1),
+        distance=np.linalg.norm(landing[:, :2] - release[:, :2], axis=1),
+        height=landing[:, 2] - release[:, 2],
+        mass=attempts.column(S.MASS).astype(float).reshape(-1))
+
+
+def k_labels(attempts: Attempts) -> tuple[np.ndarray, dict]:
+    """k-bar of every attempt (NaN where none explains the throw) and the reasons' counts."""
+    g = throw_geometry(attempts)
+    k, reason = drag_coefficient_with_reason(g.speed, g.distance, g.height, g.mass, g.angle)
+    from cgtl_lr.physics import NoSolution
+
+    counts = {NoSolution(int(r)).name: int((reason == r).sum()) for r in np.unique(reason)}
+    return np.asarray(k, float), counts
+
+
+def labelled_attempts(root: str | Path, with_images: bool = True) -> tuple[Attempts, np.ndarray, dict]:
+    """Thrown attempts with a detected landing and a finite k-bar (images decoded if asked)."""
+    def thrown_and_seen(cols):
+        return (cols[S.THROWN].astype(bool).reshape(-1) & cols[S.LANDING_DETECTED].astype(bool).reshape(-1)
+                & cols[S.VALID].astype(bool).reshape(-1))
+
+    sim_cols = ["sim.object_id"] if _has_feature(root, "sim.object_id") else []
+    attempts = load_attempts(root, LABEL_COLUMNS + sim_cols,
+                             videos=[S.COLOR, S.DEPTH] if with_images else [],
+                             images=[S.GRASP_MASK] if with_images else [], where=thrown_and_seen)
+    k, counts = k_labels(attempts)
+    keep = np.isfinite(k)
+    info = {"thrown_and_seen": int(len(attempts)), "labelled": int(keep.sum()),
+            "excluded": int((~keep).sum()), "reasons": counts}
+    return attempts.subset(np.nonzero(keep)[0]), k[keep], info
+
+
+def _has_feature(root, key: str) -> bool:
+    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    return key in info["features"]
+
+
+def split(n: int, test_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Seeded train/test split of n attempts (at least one test attempt when n > 1)."""
+    order = np.random.default_rng(seed).permutation(n)
+    n_test = max(1, int(round(test_fraction * n))) if n > 1 else 0
+    return np.sort(order[n_test:]), np.sort(order[:n_test])
+
+
+# ----------------------------------------------------------------------------- config
+@dataclass
+class DatasetRef:
+    repo_id: str = "local/sim_seen"
+    root: str | None = None  # default: outputs/datasets/<repo_id>
+
+    def resolved_root(self) -> Path:
+        return Path(self.root) if self.root else Path("outputs") / "datasets" / self.repo_id
+
+
+@dataclass
+class AreNetTrainConfig:
+    dataset: DatasetRef = field(default_factory=DatasetRef)
+    output_dir: str = "outputs/train/are_net"
+    steps: int = 1500
+    batch_size: int = 16
+    test_fraction: float = 0.1
+    seed: int = 0
+    log_every: int = 25
+    save_every: int = 500
+    progress: bool = True
+
+
+# ----------------------------------------------------------------------------- training
+def evaluate_k(policy, attempts: Attempts, labels: np.ndarray, rows: np.ndarray,
+               batch_size: int = 16) -> np.ndarray:
+    """ARE-Net's k of the grasped object for `rows` (mean of the ARC-map over its mask)."""
+    from cgtl_lr.policies.are_net.processor_are_net import batch_from_attempts
+
+    device = next(policy.parameters()).device
+    out = []
+    policy.eval()
+    with torch.no_grad():
+        for start in range(0, len(rows), batch_size):
+            chunk = rows[start:start + batch_size]
+            batch = batch_from_attempts(attempts, chunk, labels, device)
+            arc = policy.arc_map(batch[S.COLOR], batch[S.DEPTH], batch[S.MASS])
+            out.append(policy.object_k(arc, batch[S.GRASP_MASK], batch[S.ACTION][:, :2]).cpu().numpy())
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
+    from tqdm.auto import tqdm
+
+    from cgtl_lr.policies.are_net.modeling_are_net import AreNetPolicy
+    from cgtl_lr.policies.are_net.processor_are_net import batch_from_attempts
+
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    out = Path(cfg.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    root = cfg.dataset.resolved_root()
+    start = time.perf_counter()
+    attempts, labels, info = labelled_attempts(root)
+    logger.info("k-bar labels: %d thrown attempts with a detected landing, %d labelled, %d "
+                "excluded (%s)", info["thrown_and_seen"], info["labelled"], info["excluded"], info["reasons"])
+    print(f"labels: {info['labelled']} attempts with a finite k-bar, {info['excluded']} excluded "
+          f"({', '.join(f'{k}: {v}' for k, v in info['reasons'].items())})")
+    if info["labelled"] < 2:
+        raise ValueError(f"dataset.repo_id: {root} has {info['labelled']} labelled throws; "
+                         f"ARE-Net needs at least 2 (record more episodes)")
+    train_rows, test_rows = split(len(labels), cfg.test_fraction, cfg.seed)
+
+    policy = AreNetPolicy(policy_cfg).to(policy_cfg.device)
+    optimizer = policy_cfg.get_optimizer_preset().build(policy.get_optim_params())
+    scheduler = policy_cfg.get_scheduler_preset().build(optimizer, cfg.steps)
+    log_path = out / "train_log.csv"
+    with open(log_path, "w", newline="") as f:
+        csv.writer(f).writerow(["step", "loss", "k_mse", "lr"])
+    bar = tqdm(range(1, cfg.steps + 1), desc="ARE-Net", disable=not cfg.progress, dynamic_ncols=True)
+    running = []
+    for step in bar:
+        policy.train()
+        rows = rng.choice(train_rows, size=min(cfg.batch_size, len(train_rows)), replace=False)
+        batch = batch_from_attempts(attempts, rows, labels, policy_cfg.device)
+        loss, metrics = policy.forward(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), policy_cfg.grad_clip_norm)
+        optimizer.step()
+        scheduler.step()
+        running.append((metrics["loss"], metrics["k_mse"]))
+        if step % cfg.log_every == 0 or step == cfg.steps:
+            loss_avg, mse_avg = np.mean(running, axis=0)
+            running = []
+            lr = optimizer.param_groups[0]["lr"]
+            bar.set_postfix(loss=f"{loss_avg:.2e}", k_mse=f"{mse_avg:.2e}", lr=f"{lr:.1e}")
+            with open(log_path, "a", newline="") as f:
+                csv.writer(f).writerow([step, loss_avg, mse_avg, lr])
+        if step % cfg.save_every == 0 or step == cfg.steps:
+            policy.save_pretrained(out / "checkpoints" / "last")
+    predicted = evaluate_k(policy, attempts, labels, test_rows)
+    test_mse = float(np.mean((predicted - labels[test_rows]) ** 2)) if len(test_rows) else float("nan")
+    baseline = float(np.mean((labels[train_rows].mean() - labels[test_rows]) ** 2)) if len(test_rows) else float("nan")
+    result = {
+        "dataset": str(root), "steps": cfg.steps, "labels": info,
+        "train_attempts": int(len(train_rows)), "test_attempts": int(len(test_rows)),
+        "test_index": attempts.index[test_rows].astype(int).tolist(),
+        "test_k_mse": test_mse, "test_k_mse_of_the_mean_label": baseline,
+        "seconds": time.perf_counter() - start,
+    }
+    (out / "checkpoints" / "last" / "train_info.json").write_text(json.dumps(result, indent=1))
+    (out / "metrics.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+# ----------------------------------------------------------------------------- evaluation
+def landing_errors(k: np.ndarray, attempts: Attempts) -> np.ndarray:
+    """|predicted - detected| horizontal landing distance of each throw, predicted by PE-AD
+    with drag coefficient k (k = 0: the ideal projectile) at the executed speed."""
+    g = throw_geometry(attempts)
+    predicted = landing_distance(g.speed, g.angle, g.height, g.mass, np.asarray(k, float))
+    return np.abs(predicted - g.distance)
+
+
+def evaluate_are_net(checkpoint: str | Path, root: str | Path, use_test_split: bool = True) -> dict:
+    """Test MSE of k and the landing error of LTR vs the ideal projectile, per object."""
+    from cgtl_lr.policies.are_net.modeling_are_net import AreNetPolicy
+
+    checkpoint, root = Path(checkpoint), Path(root)
+    policy = AreNetPolicy.from_pretrained(str(checkpoint))
+    attempts, labels, info = labelled_attempts(root)
+    rows = np.arange(len(labels))
+    split_file = checkpoint / "train_info.json"
+    held_out = "all labelled attempts"
+    if use_test_split and split_file.exists():
+        trained = json.loads(split_file.read_text())
+        if Path(trained["dataset"]).resolve() == root.resolve():
+            wanted = set(trained["test_index"])
+            rows = np.array([i for i, idx in enumerate(attempts.index) if int(idx) in wanted], int)
+            held_out = f"the {len(rows)} held-out test attempts of training"
+    k = evaluate_k(policy, attempts, labels, rows)
+    sub = attempts.subset(rows)
+    ltr = landing_errors(k, sub)
+    ipe = landing_errors(np.zeros(len(rows)), sub)
+    names = _object_names(root, sub)
+    per_object = {}
+    for name in sorted(set(names)):
+        sel = np.array([n == name for n in names])
+        per_object[name] = {"throws": int(sel.sum()), "k_label": float(np.mean(labels[rows][sel])),
+                            "k_predicted": float(np.mean(k[sel])),
+                            "ltr_median_error": float(np.median(ltr[sel])),
+                            "ipe_median_error": float(np.median(ipe[sel]))}
+    return {"evaluated_on": held_out, "labels": info,
+            "k_mse": float(np.mean((k - labels[rows]) ** 2)) if len(rows) else float("nan"),
+            "ltr_median_landing_error": float(np.median(ltr)) if len(rows) else float("nan"),
+            "ipe_median_landing_error": float(np.median(ipe)) if len(rows) else float("nan"),
+            "per_object": per_object}
+
+
+def _object_names(root: Path, attempts: Attempts) -> list[str]:
+    table = Path(root) / S.OBJECTS_FILE
+    if "sim.object_id" not in attempts.columns or not table.exists():
+        return ["all"] * len(attempts)  # a real robot's dataset: no object identities
+    names = {o["id"]: o["name"] for o in json.loads(table.read_text())}
+    return [names.get(int(i), f"object {int(i)}") for i in attempts.column("sim.object_id").reshape(-1)]

@@ -1,0 +1,118 @@
+"""ARE-Net (paper Fig. 1): RGB-D heightmaps and the measured mass to an ARC-map of k.
+
+    colour, depth --HeightmapEncoder--> k_u (7 x 7)      mass m --tile--> k_m (7 x 7)
+    [k_u, k_m] --fusion (conv, ReLU)--> --decoder (5 transposed convs)--> ARC-map (224 x 224)
+
+Trained with the Smooth-L1 loss of Eq. 8 on the grasped object's pixels only: every other
+pixel carries zero loss and so zero gradient. The object's k is the ARC-map averaged over its
+mask (or over a patch around the grasp pixel when no mask is known yet).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from lerobot.policies.pretrained import PreTrainedPolicy
+from torch import Tensor, nn
+
+from cgtl_lr.datasets import schema as S
+from cgtl_lr.policies.are_net.configuration_are_net import AreNetConfig
+from cgtl_lr.policies.backbones import HeightmapEncoder, upsampling_decoder
+
+MASK = S.GRASP_MASK
+K_LABEL = "k_label"  # the batch key of the per-attempt k-bar labels (see learning/are_net.py)
+
+
+def masked_smooth_l1(prediction: Tensor, target: Tensor, mask: Tensor, delta: float) -> Tensor:
+    """Eq. 8 averaged over the masked pixels of each sample, then over the batch.
+
+    prediction (B, 1, H, W); target (B,) the k-bar of each attempt; mask (B, 1, H, W) in {0, 1}.
+    Samples with an empty mask contribute nothing.
+    """
+    diff = (prediction - target.view(-1, 1, 1, 1)).abs()
+    loss = torch.where(diff < delta, 0.5 * diff**2, delta * (diff - 0.5 * delta))
+    pixels = mask.sum(dim=(1, 2, 3))
+    per_sample = (loss * mask).sum(dim=(1, 2, 3)) / pixels.clamp(min=1.0)
+    has_mask = (pixels > 0).float()
+    return (per_sample * has_mask).sum() / has_mask.sum().clamp(min=1.0)
+
+
+class AreNetPolicy(PreTrainedPolicy):
+    """ARE-Net as a lerobot PreTrainedPolicy: its 'action' is the ARC-map."""
+
+    config_class = AreNetConfig
+    name = "are_net"
+
+    def __init__(self, config: AreNetConfig, **kwargs):
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.encoder = HeightmapEncoder(config.backbone, config.pretrained_backbone_weights,
+                                        config.depth_scale)
+        c = config.fusion_channels
+        # +1 channel: the tiled mass k_m, so every 7 x 7 block of k_u sees the mass.
+        self.fusion = nn.Sequential(
+            nn.Conv2d(self.encoder.out_channels + 1, c, kernel_size=1), nn.ReLU(inplace=True),
+            nn.Conv2d(c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
+        self.decoder = upsampling_decoder(c, 1)
+
+    # ------------------------------------------------------------------ network
+    def image_features(self, color: Tensor, depth: Tensor) -> Tensor:
+        """k_u: the shared 7 x 7 image features (MTC-Net reuses them)."""
+        return self.encoder(color, depth)
+
+    def arc_map(self, color: Tensor, depth: Tensor, mass: Tensor) -> Tensor:
+        """(B, 1, H, W) air-resistance coefficients [N s/m] from colour (B, 3, H, W) in [0, 1],
+        depth (B, 1, H, W) in metres and mass (B,) or (B, 1) in kg."""
+        k_u = self.image_features(color, depth)
+        k_m = (mass.reshape(-1, 1, 1, 1) / self.config.mass_scale).expand(-1, 1, *k_u.shape[-2:])
+        fused = self.fusion(torch.cat([k_u, k_m], dim=1))
+        logits = self.decoder(fused)
+        if logits.shape[-2:] != color.shape[-2:]:
+            logits = F.interpolate(logits, size=color.shape[-2:], mode="bilinear", align_corners=False)
+        return self.config.k_max * torch.sigmoid(logits)
+
+    def object_k(self, arc_map: Tensor, mask: Tensor | None = None, pixel: Tensor | None = None) -> Tensor:
+        """k of the grasped object: the ARC-map's mean over its mask, or over a patch around
+        the grasp pixel (B, 2) = (u, v) when the mask is empty or not given."""
+        b, _, h, w = arc_map.shape
+        weights = torch.zeros_like(arc_map) if mask is None else mask.float()
+        empty = weights.sum(dim=(1, 2, 3)) == 0
+        if empty.any():
+            if pixel is None:
+                raise ValueError("object_k: an empty mask needs the grasp pixel")
+            r = self.config.grasp_patch_radius
+            vv, uu = torch.meshgrid(torch.arange(h, device=arc_map.device),
+                                    torch.arange(w, device=arc_map.device), indexing="ij")
+            u = pixel[:, 0].view(-1, 1, 1)
+            v = pixel[:, 1].view(-1, 1, 1)
+            patch = (((uu - u) ** 2 + (vv - v) ** 2) <= r * r).float().unsqueeze(1)
+            weights = torch.where(empty.view(-1, 1, 1, 1), patch, weights)
+        return (arc_map * weights).sum(dim=(1, 2, 3)) / weights.sum(dim=(1, 2, 3)).clamp(min=1.0)
+
+    # ------------------------------------------------------------------ lerobot API
+    def get_optim_params(self) -> dict:
+        return self.parameters()
+
+    def reset(self) -> None:
+        """ARE-Net keeps no state between calls."""
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """Training loss (Eq. 8) of a batch with colour, depth, mass, the grasp mask and k_label."""
+        prediction = self.arc_map(batch[S.COLOR], batch[S.DEPTH], batch[S.MASS])
+        mask = batch[MASK].float()
+        loss = masked_smooth_l1(prediction, batch[K_LABEL], mask, self.config.smooth_l1_delta)
+        with torch.no_grad():
+            pixel = batch[S.ACTION][:, :2] if S.ACTION in batch else None
+            k = self.object_k(prediction, mask, pixel)
+            mse = F.mse_loss(k, batch[K_LABEL])
+        return loss, {"loss": float(loss.detach()), "k_mse": float(mse)}
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        return self.select_action(batch).unsqueeze(1)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """The ARC-map (B, 1, H, W) of a batch of observations."""
+        return self.arc_map(batch[S.COLOR], batch[S.DEPTH], batch[S.MASS])

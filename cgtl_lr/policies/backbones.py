@@ -1,0 +1,81 @@
+"""Image encoders: torchvision ResNet trunks to a 7 x 7 feature map for 224 x 224 inputs.
+
+Weights never download: a backbone starts from random initialisation unless the user gives a
+local weights file (a torchvision ImageNet state dict, e.g. resnet18-f37072fd.pth).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import torch
+from torch import nn
+
+logger = logging.getLogger(__name__)
+
+CHANNELS = {"resnet18": 512, "resnet34": 512, "resnet50": 2048, "resnet101": 2048}
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+def resnet_trunk(name: str, weights_path: str | None = None) -> tuple[nn.Module, int]:
+    """conv1 ... layer4 of a torchvision ResNet (stride 32), and its output channel count."""
+    import torchvision
+
+    if name not in CHANNELS:
+        raise ValueError(f"backbone: expected one of {sorted(CHANNELS)}, got {name!r}")
+    model = getattr(torchvision.models, name)(weights=None)
+    if weights_path:
+        path = Path(weights_path).expanduser()
+        if not path.is_file():
+            raise FileNotFoundError(f"pretrained_backbone_weights: no file at {path}")
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        missing, unexpected = model.load_state_dict(state, strict=False)
+        unexpected = [k for k in unexpected if not k.startswith("fc.")]
+        if unexpected or [k for k in missing if not k.startswith("fc.")]:
+            raise ValueError(f"pretrained_backbone_weights: {path} is not a {name} state dict "
+                             f"(unexpected {unexpected[:3]}, missing {missing[:3]})")
+        logger.info("%s backbone initialised from %s", name, path)
+    else:
+        logger.info("%s backbone starts from random initialisation (no local weights file given;"
+                    " nothing is downloaded)", name)
+    trunk = nn.Sequential(model.conv1, model.bn1, model.relu, model.maxpool,
+                          model.layer1, model.layer2, model.layer3, model.layer4)
+    return trunk, CHANNELS[name]
+
+
+class HeightmapEncoder(nn.Module):
+    """Colour and depth heightmaps to 7 x 7 features: one ResNet trunk each, concatenated.
+
+    Depth (metres above the bin floor) enters as three identical channels scaled to the same
+    range as ImageNet-normalised colour, so either trunk can start from ImageNet weights.
+    """
+
+    def __init__(self, backbone: str = "resnet18", weights_path: str | None = None,
+                 depth_scale: float = 0.1):
+        super().__init__()
+        self.color, channels = resnet_trunk(backbone, weights_path)
+        self.depth, _ = resnet_trunk(backbone, weights_path)
+        self.out_channels = 2 * channels
+        self.depth_scale = depth_scale
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+
+    def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        """color (B, 3, H, W) in [0, 1]; depth (B, 1, H, W) in metres -> (B, C, H/32, W/32)."""
+        color = (color - self.mean) / self.std
+        depth = (depth / self.depth_scale - 0.5).expand(-1, 3, -1, -1)
+        return torch.cat([self.color(color), self.depth(depth)], dim=1)
+
+
+def upsampling_decoder(in_channels: int, out_channels: int, widths=(256, 128, 64, 32, 16)) -> nn.Sequential:
+    """7 x 7 -> 224 x 224 in five stride-2 transposed convolutions, then a 1 x 1 head."""
+    layers: list[nn.Module] = []
+    channels = in_channels
+    for width in widths:
+        layers += [nn.ConvTranspose2d(channels, width, kernel_size=4, stride=2, padding=1),
+                   nn.ReLU(inplace=True)]
+        channels = width
+    layers.append(nn.Conv2d(channels, out_channels, kernel_size=1))
+    return nn.Sequential(*layers)

@@ -1,0 +1,51 @@
+"""LTR, the learning-based throw reference (paper II-D): ARE-Net's k and PE-AD.
+
+Given an observation (the heightmaps before the grasp), the measured mass, the grasp (its
+pixel and, once lifted, the object's mask) and the throw geometry toward the target, LTR
+returns the reference release speed v_r = release_speed(distance, height, m, k, angle) with k
+the ARE-Net ARC-map averaged over the grasped object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from cgtl_lr.physics import release_speed_with_reason
+from cgtl_lr.policies.are_net.modeling_are_net import AreNetPolicy
+from cgtl_lr.policies.are_net.processor_are_net import observation_batch
+
+
+@dataclass
+class ThrowReference:
+    speed: float  # v_r [m/s]; NaN where no speed reaches the target (see reason)
+    k: float  # the object's air-resistance coefficient ARE-Net estimated [N s/m]
+    reason: int  # cgtl_lr.physics.NoSolution code (0 = OK)
+
+
+class LearnedThrowReference:
+    def __init__(self, are_net: AreNetPolicy):
+        self.are_net = are_net
+
+    @property
+    def device(self):
+        return next(self.are_net.parameters()).device
+
+    @torch.no_grad()
+    def object_k(self, observation: dict, mass: float, grasp_pixel, mask: np.ndarray | None = None) -> float:
+        batch = observation_batch(observation, mass, self.device)
+        arc = self.are_net.arc_map(batch["observation.images.color"], batch["observation.images.depth"],
+                                   batch["observation.mass"])
+        m = None if mask is None else torch.as_tensor(np.asarray(mask, np.float32), device=self.device)[None, None]
+        pixel = torch.tensor([grasp_pixel], dtype=torch.float32, device=self.device)
+        return float(self.are_net.object_k(arc, m, pixel)[0])
+
+    def reference(self, observation: dict, mass: float, grasp_pixel, geometry: dict,
+                  mask: np.ndarray | None = None) -> ThrowReference:
+        """v_r for throwing the grasped object toward the target `geometry` describes."""
+        k = self.object_k(observation, mass, grasp_pixel, mask)
+        speed, reason = release_speed_with_reason(geometry["distance"], geometry["height"],
+                                                  max(float(mass), 1e-3), k, geometry["elevation"])
+        return ThrowReference(float(speed), k, int(reason))

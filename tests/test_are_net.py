@@ -1,0 +1,123 @@
+"""ARE-Net: shapes, the masked loss, training from a recorded dataset, LTR."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cgtl_lr.datasets import schema as S
+from cgtl_lr.learning.are_net import (AreNetTrainConfig, DatasetRef, evaluate_are_net, k_labels,
+                                      labelled_attempts, landing_errors, train_are_net)
+from cgtl_lr.physics import drag_coefficient
+from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy, masked_smooth_l1
+
+
+@pytest.fixture(scope="module")
+def net():
+    torch.manual_seed(0)
+    return AreNetPolicy(AreNetConfig(device="cpu"))
+
+
+def test_arc_map_has_the_input_resolution_and_bounded_k(net):
+    color = torch.rand(2, 3, 224, 224)
+    depth = torch.rand(2, 1, 224, 224) * 0.05
+    arc = net.arc_map(color, depth, torch.tensor([0.02, 0.15]))
+    assert arc.shape == (2, 1, 224, 224)
+    assert float(arc.min()) >= 0 and float(arc.max()) <= net.config.k_max
+    assert net.image_features(color, depth).shape == (2, 1024, 7, 7)  # k_u: 7 x 7
+
+
+def test_mass_changes_the_prediction(net):
+    color, depth = torch.rand(1, 3, 224, 224), torch.zeros(1, 1, 224, 224)
+    light = net.arc_map(color, depth, torch.tensor([0.01]))
+    heavy = net.arc_map(color, depth, torch.tensor([0.20]))
+    assert not torch.allclose(light, heavy)
+
+
+def test_masked_loss_gives_zero_gradient_outside_the_mask(net):
+    color = torch.rand(1, 3, 224, 224)
+    depth = torch.rand(1, 1, 224, 224) * 0.05
+    arc = net.arc_map(color, depth, torch.tensor([0.05]))
+    leaf = arc.detach().requires_grad_(True)
+    mask = torch.zeros_like(leaf)
+    mask[..., 100:120, 80:90] = 1
+    loss = masked_smooth_l1(leaf, torch.tensor([0.3]), mask, delta=0.01)
+    loss.backward()
+    assert float(loss) > 0
+    assert torch.all(leaf.grad[mask == 0] == 0)
+    assert torch.all(leaf.grad[mask == 1] != 0)
+
+
+def test_smooth_l1_is_eq8():
+    pred = torch.full((1, 1, 2, 2), 0.05)
+    mask = torch.ones_like(pred)
+    small = masked_smooth_l1(pred, torch.tensor([0.055]), mask, delta=0.01)  # |d| < delta
+    large = masked_smooth_l1(pred, torch.tensor([0.10]), mask, delta=0.01)
+    assert float(small) == pytest.approx(0.5 * 0.005**2)
+    assert float(large) == pytest.approx(0.01 * (0.05 - 0.005))
+
+
+def test_k_labels_explain_the_recorded_throws(tiny_dataset):
+    attempts, labels, info = labelled_attempts(tiny_dataset[0], with_images=False)
+    assert info["labelled"] == len(labels) >= 1
+    assert info["labelled"] + info["excluded"] == info["thrown_and_seen"]
+    assert np.all(np.isfinite(labels)) and np.all(labels >= 0)
+    # Plugging k-bar back into PE-AD reproduces the detected landing distance.
+    assert np.allclose(landing_errors(labels, attempts), 0.0, atol=1e-6)
+    k, _ = k_labels(attempts)
+    assert np.allclose(k, labels)
+
+
+def test_a_few_training_steps_lower_the_loss_and_checkpoint(tiny_dataset, tmp_path):
+    cfg = AreNetTrainConfig(dataset=DatasetRef("local/tiny", str(tiny_dataset[0])),
+                            output_dir=str(tmp_path / "are"), steps=16, batch_size=3,
+                            log_every=4, save_every=16, progress=False)
+    result = train_are_net(cfg, AreNetConfig(device="cpu", optimizer_lr=1e-3, lr_decay=1.0))
+    log = np.genfromtxt(tmp_path / "are" / "train_log.csv", delimiter=",", names=True)
+    assert log["loss"][-1] < log["loss"][0]
+    ckpt = tmp_path / "are" / "checkpoints" / "last"
+    assert json.loads((ckpt / "config.json").read_text())["type"] == "are_net"
+    loaded = AreNetPolicy.from_pretrained(str(ckpt))
+    assert isinstance(loaded, AreNetPolicy) and not loaded.training
+    assert np.isfinite(result["test_k_mse"])
+    metrics = evaluate_are_net(ckpt, tiny_dataset[0])
+    assert metrics["k_mse"] == pytest.approx(result["test_k_mse"], rel=1e-5)
+    assert set(metrics) >= {"ltr_median_landing_error", "ipe_median_landing_error", "per_object"}
+
+
+def test_ltr_gives_the_pead_release_speed(net):
+    from cgtl_lr.physics import release_speed
+    from cgtl_lr.policies.ltr import LearnedThrowReference
+
+    ltr = LearnedThrowReference(net)
+    obs = {"color": np.zeros((224, 224, 3), np.uint8), "depth": np.zeros((224, 224, 1), np.float32)}
+    geometry = {"distance": 0.4, "height": -0.55, "elevation": np.pi / 4}
+    ref = ltr.reference(obs, 0.05, (112, 112), geometry)
+    assert ref.reason == 0 and 0 <= ref.k <= net.config.k_max
+    assert ref.speed == pytest.approx(float(release_speed(0.4, -0.55, 0.05, ref.k, np.pi / 4)))
+    assert ref.speed > float(release_speed(0.4, -0.55, 0.05, 0.0, np.pi / 4))  # drag needs more speed
+    assert drag_coefficient(ref.speed, 0.4, -0.55, 0.05, np.pi / 4) == pytest.approx(ref.k, abs=1e-9)
+
+
+def test_backbone_loads_local_weights_and_never_downloads(tmp_path, caplog):
+    import logging
+
+    import torchvision
+
+    from cgtl_lr.policies.backbones import resnet_trunk
+
+    reference = torchvision.models.resnet18(weights=None)
+    path = tmp_path / "resnet18-imagenet.pth"
+    torch.save(reference.state_dict(), path)
+    with caplog.at_level(logging.INFO):
+        trunk, channels = resnet_trunk("resnet18", str(path))
+    assert channels == 512
+    assert torch.equal(trunk[0].weight, reference.conv1.weight)
+    with caplog.at_level(logging.INFO):
+        resnet_trunk("resnet18", None)
+    assert "random initialisation" in caplog.text and "nothing is downloaded" in caplog.text
+    with pytest.raises(FileNotFoundError, match="pretrained_backbone_weights"):
+        resnet_trunk("resnet18", str(tmp_path / "missing.pth"))
+    with pytest.raises(ValueError, match="backbone: expected one of"):
+        resnet_trunk("vgg16")

@@ -67,8 +67,12 @@ def k_labels(attempts: Attempts) -> tuple[np.ndarray, dict]:
     return np.asarray(k, float), counts
 
 
-def labelled_attempts(root: str | Path, with_images: bool = True) -> tuple[Attempts, np.ndarray, dict]:
-    """Thrown attempts with a detected landing and a finite k-bar (images decoded if asked)."""
+def labelled_attempts(root: str | Path, with_images: bool = True,
+                      max_k: float = 0.25) -> tuple[Attempts, np.ndarray, dict]:
+    """Thrown attempts with a detected landing and a finite k-bar up to `max_k` (images
+    decoded if asked). A k-bar beyond `max_k` N s/m (2.5x the paper's largest) means the
+    landing seen is not where the flight ended (the object bounced back off a wall, or came to
+    rest on a wall top); such attempts are left out and counted too."""
     def thrown_and_seen(cols):
         return (cols[S.THROWN].astype(bool).reshape(-1) & cols[S.LANDING_DETECTED].astype(bool).reshape(-1)
                 & cols[S.VALID].astype(bool).reshape(-1))
@@ -78,7 +82,12 @@ def labelled_attempts(root: str | Path, with_images: bool = True) -> tuple[Attem
                              videos=[S.COLOR, S.DEPTH] if with_images else [],
                              images=[S.GRASP_MASK] if with_images else [], where=thrown_and_seen)
     k, counts = k_labels(attempts)
-    keep = np.isfinite(k)
+    finite = np.isfinite(k)
+    implausible = finite & (k > max_k)
+    if implausible.any():
+        counts["OK"] = counts.get("OK", 0) - int(implausible.sum())
+        counts[f"ABOVE_{max_k:g}_N_S_PER_M"] = int(implausible.sum())
+    keep = finite & ~implausible
     info = {"thrown_and_seen": int(len(attempts)), "labelled": int(keep.sum()),
             "excluded": int((~keep).sum()), "reasons": counts}
     return attempts.subset(np.nonzero(keep)[0]), k[keep], info
@@ -149,7 +158,7 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     root = cfg.dataset.resolved_root()
     start = time.perf_counter()
-    attempts, labels, info = labelled_attempts(root)
+    attempts, labels, info = labelled_attempts(root, max_k=policy_cfg.k_max)
     logger.info("k-bar labels: %d thrown attempts with a detected landing, %d labelled, %d "
                 "excluded (%s)", info["thrown_and_seen"], info["labelled"], info["excluded"], info["reasons"])
     print(f"labels: {info['labelled']} attempts with a finite k-bar, {info['excluded']} excluded "

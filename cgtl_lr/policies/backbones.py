@@ -53,12 +53,13 @@ class HeightmapEncoder(nn.Module):
     """
 
     def __init__(self, backbone: str = "resnet18", weights_path: str | None = None,
-                 depth_scale: float = 0.1):
+                 depth_scale: float = 0.1, resolution: int = 224):
         super().__init__()
         self.color, channels = resnet_trunk(backbone, weights_path)
         self.depth, _ = resnet_trunk(backbone, weights_path)
         self.out_channels = 2 * channels
         self.depth_scale = depth_scale
+        self.resolution = resolution
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
 
@@ -66,6 +67,10 @@ class HeightmapEncoder(nn.Module):
         """color (B, 3, H, W) in [0, 1]; depth (B, 1, H, W) in metres -> (B, C, H/32, W/32)."""
         color = (color - self.mean) / self.std
         depth = (depth / self.depth_scale - 0.5).expand(-1, 3, -1, -1)
+        if color.shape[-1] != self.resolution:  # a CPU preset may run the trunks smaller
+            size = (self.resolution, self.resolution)
+            color = torch.nn.functional.interpolate(color, size=size, mode="bilinear", align_corners=False)
+            depth = torch.nn.functional.interpolate(depth, size=size, mode="bilinear", align_corners=False)
         return torch.cat([self.color(color), self.depth(depth)], dim=1)
 
 
@@ -79,3 +84,37 @@ def upsampling_decoder(in_channels: int, out_channels: int, widths=(256, 128, 64
         channels = width
     layers.append(nn.Conv2d(channels, out_channels, kernel_size=1))
     return nn.Sequential(*layers)
+
+
+class RGBDEncoder(nn.Module):
+    """One ResNet trunk over a 4-channel RGB-D heightmap (G-Net's shared image encoder).
+
+    conv1 gets a fourth input channel for depth; with ImageNet weights the depth filters start
+    as the mean of the colour filters. Heightmaps are resized to `resolution` first (224 is the
+    paper's; 112 quarters the cost for CPU presets, the feature map is then 4 x 4).
+    """
+
+    def __init__(self, backbone: str = "resnet18", weights_path: str | None = None,
+                 depth_scale: float = 0.1, resolution: int = 224):
+        super().__init__()
+        trunk, channels = resnet_trunk(backbone, weights_path)
+        old = trunk[0]
+        conv = nn.Conv2d(4, old.out_channels, kernel_size=old.kernel_size, stride=old.stride,
+                         padding=old.padding, bias=False)
+        with torch.no_grad():
+            conv.weight[:, :3] = old.weight
+            conv.weight[:, 3:] = old.weight.mean(dim=1, keepdim=True)
+        trunk[0] = conv
+        self.trunk = trunk
+        self.out_channels = channels
+        self.depth_scale = depth_scale
+        self.resolution = resolution
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+
+    def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([(color - self.mean) / self.std, depth / self.depth_scale - 0.5], dim=1)
+        if x.shape[-1] != self.resolution:
+            x = torch.nn.functional.interpolate(x, size=(self.resolution, self.resolution),
+                                                mode="bilinear", align_corners=False)
+        return self.trunk(x)

@@ -262,8 +262,11 @@ class ShardRecorder:
             env.close()
         return stats
 
-    def _episode(self, env, policy, seed: int, pool_names: list[str]) -> list[dict]:
-        """One bin session: attempts until the bin is empty or max_attempts."""
+    def _episode(self, env, policy, seed: int, pool_names: list[str], on_attempt=None) -> list[dict]:
+        """One bin session: attempts until the bin is empty or max_attempts.
+
+        `on_attempt(frame)` runs after each attempt (online learning hooks in here).
+        """
         from cgtl_lr.sim.simulator import InvalidAction
 
         cfg = self.cfg
@@ -287,7 +290,10 @@ class ShardRecorder:
             grasp, throw, throw_decision = info.get("grasp"), None, None
             valid = not info.get("invalid", False)
             if valid and info.get("grasp_success"):
-                throw_decision = policy.choose_throw(obs_after, decision, env.throw_geometry())
+                # The throw sees the heightmaps taken before the grasp, the measured mass, and
+                # the grasped object's mask (from the heightmap difference).
+                throw_obs = dict(obs_after, grasp_mask=info["grasp"].object_mask)
+                throw_decision = policy.choose_throw(throw_obs, decision, env.throw_geometry())
                 obs_next, _, terminated, truncated, info = env.step({"speed": [throw_decision.speed]})
                 valid = not info.get("invalid", False)
                 throw = info.get("throw") if valid else None
@@ -308,6 +314,8 @@ class ShardRecorder:
                                                 object_ids=object_ids, segmentation=seg,
                                                 size=obs["color"].shape[0]))
             frames.append(frame)
+            if on_attempt is not None:
+                on_attempt(frame)
             if self.progress:
                 self.progress({"attempt": True, "grasp": bool(frame[S.GRASP_SUCCESS][0]),
                                "thrown": bool(frame[S.THROWN][0]),
@@ -441,11 +449,11 @@ def _record_sharded(cfg: RecordConfig, root: Path, episode_ids: list[int], on_ev
     shards = [_shard_root(root, i) for i in range(cfg.workers)]
     assignments = [episode_ids[i::cfg.workers] for i in range(cfg.workers)]
     ctx = mp.get_context("spawn")  # a fresh process per worker: own GL context, own MuJoCo
-    queue = ctx.Manager().Queue()
     done = sum(ShardRecorder(cfg, s, cfg.dataset.repo_id).recorded_episodes() for s in shards)
     bar = _Progress(len(episode_ids), cfg.progress and on_event is None, initial=done)
     progress = on_event or bar
-    with ctx.Pool(cfg.workers) as pool:
+    with ctx.Manager() as manager, ctx.Pool(cfg.workers) as pool:
+        queue = manager.Queue()
         threads = max(1, (os.cpu_count() or 1) // cfg.workers)
         jobs = [pool.apply_async(_shard_worker, (cfg, str(s), f"{cfg.dataset.repo_id}_shard{i}",
                                                  ids, queue, threads))

@@ -1,8 +1,13 @@
 """cgtl-train: train a policy config from a recorded grasp-throw dataset.
 
-    cgtl-train --config policies/are_net.yaml --dataset.repo_id=local/sim_seen [--dataset.root=DIR]
-               [--steps=N] [--output_dir=DIR] [--policy.backbone=resnet50]
-               [--policy.pretrained_backbone_weights=/path/to/resnet18.pth]
+    cgtl-train --config policies/are_net.yaml [--dataset.repo_id=local/sim_seen] [--steps=N]
+    cgtl-train --config policies/cgtl.yaml [--offline_steps=N] [--online.attempts=N]
+               [--policy.are_net_path=outputs/train/are_net/checkpoints/last]
+               [--policy.device=cuda] [--resume=true] [--output_dir=DIR]
+
+The policy type (`policy.type` in the file or `--policy.type=`) picks the trainer: `are_net`
+trains ARE-Net alone; every CGTL-family type (cgtl, cgtl_i, cgtl_minus, g_ltr, g_ipe, rpgt,
+cgtl_1 ... cgtl_4) runs ARE-Net (loaded or trained), then Double DQN offline and online.
 """
 
 from __future__ import annotations
@@ -11,20 +16,28 @@ import json
 import logging
 import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import draccus
 from lerobot.configs.policies import PreTrainedConfig
 
 import cgtl_lr  # noqa: F401
 import cgtl_lr.policies.are_net  # noqa: F401  (registers the are_net config type)
+import cgtl_lr.policies.cgtl  # noqa: F401  (registers the CGTL-family config types)
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
+from cgtl_lr.learning.cgtl_training import CGTLTrainConfig, train_cgtl
 from cgtl_lr.scripts._exit import exit_now
 
 
 @dataclass
-class TrainConfig(AreNetTrainConfig):
+class AreNetTrain(AreNetTrainConfig):
     policy: PreTrainedConfig | None = None
     dataset: DatasetRef = field(default_factory=DatasetRef)
+
+
+@dataclass
+class CGTLTrain(CGTLTrainConfig):
+    policy: PreTrainedConfig | None = None
 
 
 def normalise_args(argv: list[str]) -> list[str]:
@@ -41,28 +54,65 @@ def normalise_args(argv: list[str]) -> list[str]:
     return out
 
 
+def policy_type(argv: list[str]) -> str | None:
+    """The policy type the command line names, or else its config file."""
+    import yaml
+
+    for arg in argv:
+        if arg.startswith("--policy.type="):
+            return arg.split("=", 1)[1]
+    for arg in argv:
+        if arg.startswith("--config_path="):
+            path = Path(arg.split("=", 1)[1])
+            if not path.is_file():
+                raise FileNotFoundError(f"--config: no such file: {path}")
+            data = yaml.safe_load(path.read_text()) or {}
+            return (data.get("policy") or {}).get("type")
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     argv = normalise_args(list(sys.argv[1:] if argv is None else argv))
-    cfg = draccus.parse(config_class=TrainConfig, args=argv)
-    if cfg.policy is None:
-        print("cgtl-train: policy: expected a config with a policy section (e.g. --config "
-              "policies/are_net.yaml) or --policy.type=are_net", file=sys.stderr)
+    try:
+        kind = policy_type(argv)
+    except FileNotFoundError as exc:
+        print(f"cgtl-train: {exc}", file=sys.stderr)
         return 2
-    if cfg.policy.type != "are_net":
-        print(f"cgtl-train: policy.type: expected are_net, got {cfg.policy.type!r}", file=sys.stderr)
+    from cgtl_lr.policies.cgtl import METHOD_CONFIGS
+
+    known = ["are_net", *METHOD_CONFIGS]
+    if kind not in known:
+        print(f"cgtl-train: policy.type: expected one of {known} (in the --config file or as "
+              f"--policy.type=...), got {kind!r}", file=sys.stderr)
         return 2
     try:
-        result = train_are_net(cfg, cfg.policy)
+        if kind == "are_net":
+            cfg = draccus.parse(config_class=AreNetTrain, args=argv)
+            return report_are_net(cfg, train_are_net(cfg, cfg.policy))
+        cfg = draccus.parse(config_class=CGTLTrain, args=argv)
+        return report_cgtl(train_cgtl(cfg, cfg.policy))
     except (ValueError, FileNotFoundError, KeyError) as exc:
         print(f"cgtl-train: {exc}", file=sys.stderr)
         return 2
+
+
+def report_are_net(cfg, result: dict) -> int:
     print(json.dumps({k: result[k] for k in ("train_attempts", "test_attempts", "test_k_mse",
                                              "test_k_mse_of_the_mean_label", "seconds")}, indent=1))
     print(f"test MSE of k on the held-out {result['test_attempts']} attempts: {result['test_k_mse']:.2e} "
           f"(N s/m)^2 (predicting the mean label: {result['test_k_mse_of_the_mean_label']:.2e}; "
           f"the paper reports 4.45e-03)")
     print(f"checkpoint: {cfg.output_dir}/checkpoints/last (AreNetPolicy.from_pretrained)")
+    return 0
+
+
+def report_cgtl(result: dict) -> int:
+    print(json.dumps(result, indent=1))
+    print(f"{result['policy']}: {result['offline_steps']} offline updates, {result['online_attempts']} "
+          f"online attempts (grasp success {100 * result['online_grasp_success']:.0f} %, throws into "
+          f"the target {100 * result['online_throw_success']:.0f} %) in {result['seconds']:.0f} s")
+    print(f"checkpoint: {result['checkpoint']} (load with cgtl_lr.policies.factory.load_trained_policy)")
     return 0
 
 

@@ -60,6 +60,9 @@ class GripperConfig:
     open_width: float = 0.085  # m between the pads when open
     success_min_width: float = 0.002  # closed tighter than this = nothing between the fingers
     success_min_mass: float = 0.005  # kg the wrist must weigh after the lift (objects: >= 10 g)
+    # A heavier reading is the arm pressing on the bin or a neighbour (a collision), not a lift:
+    # the object sets stay far below it and the UR3's payload is 3 kg.
+    success_max_mass: float = 1.0
 
 
 @dataclass

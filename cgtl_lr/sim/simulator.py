@@ -447,6 +447,24 @@ class GraspThrowSimulator:
         both = touching[left] & touching[right]
         return min(both) if both else -1
 
+    def _lifted_object(self) -> int:
+        """Ground truth fallback: the object carried up with the gripper (touching any of its
+        bodies, highest above the bin), when no object touches both pads."""
+        d, model = self.data, self.cell.model
+        gripper = self._gripper_bodies
+        body_to_obj = {int(b): i for i, b in enumerate(self.cell.object_body_ids)}
+        touching = set()
+        for c in range(d.ncon):
+            b1 = int(model.geom_bodyid[d.contact.geom1[c]])
+            b2 = int(model.geom_bodyid[d.contact.geom2[c]])
+            for a, b in ((b1, b2), (b2, b1)):
+                if a in gripper and b in body_to_obj:
+                    touching.add(body_to_obj[b])
+        if not touching:
+            return -1
+        z = self.object_positions()[:, 2]
+        return max(touching, key=lambda i: z[i])
+
     def _touches_gripper(self, obj: int) -> bool:
         """Ground truth: any contact between object `obj` and the gripper (pads, fingers, palm)."""
         d, model = self.data, self.cell.model
@@ -501,6 +519,7 @@ class GraspThrowSimulator:
             raise InvalidAction(f"grasp pixel: {exc}") from exc
         self.timing["planning"] += time.perf_counter() - start
         self._command_gripper(1.0, immediate=True)
+        z_before = self.object_positions()[:, 2]
         self._run(planning.joint_move(self.arm_q_target, q_pre, self.dt, g.speed_scale))
         tare = self.measure_wrench(settle=0.05)
         start = time.perf_counter()
@@ -533,8 +552,16 @@ class GraspThrowSimulator:
         width = self.finger_width()
         mass = mass_from_wrench(tare, loaded)
         # As a real cell judges it: the fingers stopped on something, and it was lifted.
-        success = width > cfg.gripper.success_min_width and mass > cfg.gripper.success_min_mass
+        success = (width > cfg.gripper.success_min_width
+                   and cfg.gripper.success_min_mass < mass < cfg.gripper.success_max_mass)
         held = self._held_object()
+        if success and held < 0:
+            held = self._lifted_object()
+        if success and held < 0:
+            held = pinched  # weighed, then lost before this check: still the grasped object
+        if success and held < 0:  # held without touching both pads: the object that rose most
+            rise = self.object_positions()[:, 2] - z_before
+            held = int(np.argmax(rise)) if rise.max() > 0.03 else -1
         # As on a real cell the heightmap after the grasp is taken with the arm, and what it
         # holds, out of the camera's view: the held object is left out of this render.
         after = self._observe_without(held if success else -1)
@@ -633,6 +660,8 @@ class GraspThrowSimulator:
         self._hold(q_p0, 0.08)
         before_rgb = self._landing_view(with_depth=False)
         held = self._held_object()
+        if held < 0:
+            held = self._lifted_object()
         if held >= 0:
             self._leave_bench(held)  # it is about to fly out past the bench's edge
         start = time.perf_counter()

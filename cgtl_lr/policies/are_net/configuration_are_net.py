@@ -21,6 +21,7 @@ class AreNetConfig(PreTrainedConfig):
     backbone: str = "resnet18"  # the paper uses resnet50; resnet18 is the CPU default
     pretrained_backbone_weights: str | None = None  # a local torchvision state-dict file
     image_size: int = 224
+    encoder_resolution: int = 224  # heightmaps are resized to this for the encoders (CPU: 112)
     fusion_channels: int = 256
     mass_scale: float = 0.1  # kg: the mass enters the network as m / mass_scale
     depth_scale: float = 0.1  # m: heights enter as h / depth_scale

@@ -48,7 +48,7 @@ class AreNetPolicy(PreTrainedPolicy):
         config.validate_features()
         self.config = config
         self.encoder = HeightmapEncoder(config.backbone, config.pretrained_backbone_weights,
-                                        config.depth_scale)
+                                        config.depth_scale, config.encoder_resolution)
         c = config.fusion_channels
         # +1 channel: the tiled mass k_m, so every 7 x 7 block of k_u sees the mass.
         self.fusion = nn.Sequential(
@@ -64,12 +64,15 @@ class AreNetPolicy(PreTrainedPolicy):
     def arc_map(self, color: Tensor, depth: Tensor, mass: Tensor) -> Tensor:
         """(B, 1, H, W) air-resistance coefficients [N s/m] from colour (B, 3, H, W) in [0, 1],
         depth (B, 1, H, W) in metres and mass (B,) or (B, 1) in kg."""
-        k_u = self.image_features(color, depth)
+        return self.arc_map_from_features(self.image_features(color, depth), mass, color.shape[-2:])
+
+    def arc_map_from_features(self, k_u: Tensor, mass: Tensor, size) -> Tensor:
+        """The ARC-map from already computed image features k_u (shared with MTC-Net)."""
         k_m = (mass.reshape(-1, 1, 1, 1) / self.config.mass_scale).expand(-1, 1, *k_u.shape[-2:])
         fused = self.fusion(torch.cat([k_u, k_m], dim=1))
         logits = self.decoder(fused)
-        if logits.shape[-2:] != color.shape[-2:]:
-            logits = F.interpolate(logits, size=color.shape[-2:], mode="bilinear", align_corners=False)
+        if logits.shape[-2:] != tuple(size):
+            logits = F.interpolate(logits, size=tuple(size), mode="bilinear", align_corners=False)
         return self.config.k_max * torch.sigmoid(logits)
 
     def object_k(self, arc_map: Tensor, mask: Tensor | None = None, pixel: Tensor | None = None) -> Tensor:

@@ -1,0 +1,189 @@
+"""Decision time, training throughput and replay memory of the CGTL policy (issue 5 items 8-9).
+
+Run:  .venv/bin/python benchmarks/bench_policy.py [--policy cgtl] [--backbone resnet18]
+          [--resolution 224] [--device cpu] [--repeats 30] [--updates 10] [--batch 8]
+          [--replay-attempts 10000]
+
+Prints labelled figures and exits 1 if a target is missed:
+  * one decision (G-Net, ARE-Net, MTC-Net and PE-AD, from a fresh observation to the throw
+    speed) in under 100 ms (median), with the time of each part;
+  * Double DQN training throughput (samples per second, grasp and throw batches together);
+  * a replay store of 10,000 attempts in under 4 GB (filled, so the pages are really used).
+Inputs are random heightmaps: the cost of the networks does not depend on what they show.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
+
+from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig  # noqa: E402
+from cgtl_lr.learning.replay import AttemptStore, TransitionBuffer  # noqa: E402
+from cgtl_lr.physics import release_speed_with_reason  # noqa: E402
+from cgtl_lr.policies.cgtl import METHOD_CONFIGS, POLICY_CLASSES  # noqa: E402
+
+TARGET_DECISION_MS = 100.0
+TARGET_REPLAY_GB = 4.0
+SIZE = 224
+GEOMETRY = {"distance": 0.62, "height": -0.42, "elevation": np.pi / 4}
+
+
+def random_observation(rng: np.random.Generator) -> dict:
+    mask = np.zeros((SIZE, SIZE), bool)
+    mask[100:116, 96:120] = True
+    return {"color": rng.integers(0, 256, (SIZE, SIZE, 3), dtype=np.uint8),
+            "depth": (rng.random((SIZE, SIZE, 1)) * 0.06).astype(np.float32),
+            "target": np.array([0.06, 0.64, -0.30]), "mass": np.array([0.05]), "grasp_mask": mask}
+
+
+def timed(fn, repeats: int) -> float:
+    """Median seconds of fn() over `repeats` calls, after two warm-up calls."""
+    fn()
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        if torch.cuda.is_available():
+            torch.cuda.synchronize()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def bench_decision(policy, repeats: int, rng) -> dict:
+    observations = [random_observation(rng) for _ in range(4)]
+    i = [0]
+
+    def decide():
+        obs = observations[i[0] % len(observations)]
+        i[0] += 1
+        policy._cache = None  # a new observation: every network runs
+        grasp = policy.choose_grasp(obs)
+        return policy.choose_throw(obs, grasp, GEOMETRY)
+
+    total = timed(decide, repeats)
+    parts = {}
+    device = next(policy.parameters()).device
+    obs = observations[0]
+    color = torch.from_numpy(obs["color"]).permute(2, 0, 1)[None].float().to(device) / 255
+    depth = torch.from_numpy(obs["depth"][..., 0])[None, None].to(device)
+    target = torch.tensor([obs["target"][:2]], dtype=torch.float32, device=device)
+    mass = torch.tensor([0.05], device=device)
+    with torch.inference_mode():
+        parts["G-Net"] = timed(lambda: policy.gnet(color, depth, target), repeats)
+        q_g, g_u, g_p = policy.gnet(color, depth, target)
+        if policy.are_net is not None:
+            mask = torch.from_numpy(obs["grasp_mask"])[None, None].to(device)
+            parts["ARE-Net"] = timed(lambda: policy.are_net.object_k(policy.are_net.arc_map(color, depth, mass), mask),
+                                     repeats)
+            k_u = policy.are_net.image_features(color, depth)
+        else:
+            k_u = None
+        if policy.mtc is not None:
+            parts["MTC-Net"] = timed(lambda: policy.mtc(color=color, depth=depth, target_xy=target, mass=mass,
+                                                        g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u), repeats)
+    parts["PE-AD"] = timed(lambda: release_speed_with_reason(GEOMETRY["distance"], GEOMETRY["height"], 0.05, 0.04,
+                                                             GEOMETRY["elevation"]), repeats)
+    return {"total": total, **parts}
+
+
+def bench_training(policy, updates: int, batch: int, rng) -> dict:
+    store = AttemptStore(32, SIZE)
+    grasp, throw = TransitionBuffer(store, 32, 0), TransitionBuffer(store, 32, 1)
+    for i in range(32):
+        obs = random_observation(rng)
+        store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+        grasp.add(i, (int(rng.integers(18)), 100, 100), float(rng.random() < 0.5), i + 1 if i < 31 else -1, False)
+        throw.add(i, (int(rng.integers(policy.config.compensation_bins)), 100, 100), float(rng.random()), -1, True)
+    device = next(policy.parameters()).device
+    algo = DoubleDQN(policy, DoubleDQNConfig(batch_size=batch))
+
+    def batches():
+        while True:
+            yield {"grasp": grasp.sample(batch, device),
+                   "throw": throw.sample(batch, device) if policy.mtc is not None else None}
+
+    it = batches()
+    policy.train()
+    algo.update(it)
+    start = time.perf_counter()
+    for _ in range(updates):
+        algo.update(it)
+    if torch.cuda.is_available():
+        torch.cuda.synchronize()
+    seconds = (time.perf_counter() - start) / updates
+    samples = batch * (2 if policy.mtc is not None else 1)
+    policy.eval()
+    return {"update_s": seconds, "samples_per_s": samples / seconds}
+
+
+def bench_replay(attempts: int, rng) -> dict:
+    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6  # GB (ru_maxrss in kB)
+    store = AttemptStore(attempts, SIZE)
+    obs = random_observation(rng)
+    start = time.perf_counter()
+    for _ in range(attempts):
+        store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+    fill = time.perf_counter() - start
+    rss_after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+    return {"bytes": store.nbytes, "per_attempt": store.nbytes / attempts, "rss_growth_gb": rss_after - rss_before,
+            "fill_s": fill}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--policy", default="cgtl", choices=sorted(METHOD_CONFIGS))
+    ap.add_argument("--backbone", default="resnet18")
+    ap.add_argument("--resolution", type=int, default=224, help="encoder_resolution")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--updates", type=int, default=10)
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--replay-attempts", type=int, default=10_000)
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    torch.manual_seed(0)
+    cfg = METHOD_CONFIGS[args.policy](backbone=args.backbone, are_backbone=args.backbone,
+                                      encoder_resolution=args.resolution,
+                                      are_encoder_resolution=args.resolution, device=args.device)
+    policy = POLICY_CLASSES[args.policy](cfg).to(args.device).eval()
+    print(f"{args.policy}: {args.backbone} at {args.resolution} px on {args.device} "
+          f"({torch.get_num_threads()} CPU threads)")
+
+    d = bench_decision(policy, args.repeats, rng)
+    print(f"decision (median of {args.repeats}): {1000 * d['total']:.1f} ms "
+          f"(target < {TARGET_DECISION_MS:.0f} ms)")
+    for name in ("G-Net", "ARE-Net", "MTC-Net", "PE-AD"):
+        if name in d:
+            print(f"  {name:8s} {1000 * d[name]:7.2f} ms")
+
+    t = bench_training(policy, args.updates, args.batch, rng)
+    print(f"Double DQN training: {t['update_s']:.2f} s per update at batch {args.batch} -> "
+          f"{t['samples_per_s']:.1f} samples/s")
+
+    r = bench_replay(args.replay_attempts, rng)
+    gb = r["bytes"] / 1e9
+    print(f"replay store: {args.replay_attempts} attempts in {gb:.2f} GB ({r['per_attempt'] / 1e3:.0f} kB each; "
+          f"peak RSS grew {r['rss_growth_gb']:.2f} GB; filled in {r['fill_s']:.1f} s) "
+          f"(target < {TARGET_REPLAY_GB:.0f} GB for 10,000)")
+
+    ok = True
+    if 1000 * d["total"] >= TARGET_DECISION_MS:
+        print(f"MISSED: decision {1000 * d['total']:.1f} ms >= {TARGET_DECISION_MS:.0f} ms")
+        ok = False
+    if gb * 10_000 / args.replay_attempts >= TARGET_REPLAY_GB:
+        print(f"MISSED: replay {gb:.2f} GB for {args.replay_attempts} attempts")
+        ok = False
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

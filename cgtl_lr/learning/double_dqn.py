@@ -1,0 +1,220 @@
+"""Double DQN for CGTL's two agents (paper III-C, Eqs. 10-13), read top to bottom.
+
+Grasp agent:  Q_g(s, a) with a = (rotation, pixel) over G-Net's 18 x 224 x 224 output.
+    y_g = r_g + gamma_g (1 - done) Q_g_target(s', argmax_a' Q_g_online(s', a'))
+Throw agent:  Q_t(s, a) with a = one of K compensation velocities, read at the grasp pixel.
+    y_t = r_t (+ gamma_t (1 - done) ... as above; gamma_t = 0: each throw is one decision)
+The online network picks the next action, the target network values it (van Hasselt et al.);
+targets are copied from the online networks every `target_update_period` updates. The loss is
+the MSE of Eq. 13 or a Huber loss; Adam at 1e-3 with exponential decay and clipping (III-D).
+
+lerobot's RL building blocks: the config is a registered `RLAlgorithmConfig`, the algorithm an
+`RLAlgorithm`, and batches arrive in lerobot's `BatchTransition` layout (our compact replay
+buffers, mixed by lerobot's `OnlineOfflineMixer`).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from lerobot.rl.algorithms.base import RLAlgorithm
+from lerobot.rl.algorithms.configs import RLAlgorithmConfig, TrainingStats
+
+from cgtl_lr.datasets import schema as S
+
+
+@RLAlgorithmConfig.register_subclass("double_dqn")
+@dataclass
+class DoubleDQNConfig(RLAlgorithmConfig):
+    gamma_grasp: float = 0.5  # paper: 1 within a bin session; see policies/cgtl.yaml
+    gamma_throw: float = 0.0
+    loss: str = "huber"  # "huber" or "mse" (Eq. 13)
+    huber_delta: float = 1.0
+    target_update_period: int = 50  # updates between target-network copies
+    batch_size: int = 8
+    # Adam's learning rate, its decay and the gradient clipping are the policy's presets
+    # (policy.optimizer_lr, policy.lr_decay, policy.grad_clip_norm), as in lerobot.
+    # epsilon-greedy exploration while acting online: linear from start to end over decay_steps
+    epsilon_start: float = 0.3
+    epsilon_end: float = 0.05
+    epsilon_decay_attempts: int = 200
+
+    @classmethod
+    def from_policy_config(cls, policy_cfg) -> "DoubleDQNConfig":
+        """lerobot's hook: the defaults (the optimizer presets stay on the policy config)."""
+        return cls()
+
+    def epsilon(self, attempt: int) -> float:
+        frac = min(1.0, attempt / max(1, self.epsilon_decay_attempts))
+        return self.epsilon_start + frac * (self.epsilon_end - self.epsilon_start)
+
+
+def double_dqn_target(reward: torch.Tensor, done: torch.Tensor, gamma: float,
+                      q_online_next: torch.Tensor, q_target_next: torch.Tensor) -> torch.Tensor:
+    """y = r + gamma (1 - done) Q_target(s', argmax_a Q_online(s', a)).
+
+    q_online_next, q_target_next: (B, A) action values of the next states (invalid actions
+    already at -inf in q_online_next, so the argmax never picks them).
+    """
+    best = q_online_next.argmax(dim=1, keepdim=True)
+    bootstrap = q_target_next.gather(1, best).squeeze(1)
+    bootstrap = torch.where(done > 0, torch.zeros_like(bootstrap), bootstrap)  # no inf * 0
+    return reward + gamma * bootstrap
+
+
+def td_loss(prediction: torch.Tensor, target: torch.Tensor, cfg: DoubleDQNConfig) -> torch.Tensor:
+    if cfg.loss == "mse":
+        return F.mse_loss(prediction, target)
+    if cfg.loss == "huber":
+        return F.huber_loss(prediction, target, delta=cfg.huber_delta)
+    raise ValueError(f"algorithm.loss: expected 'huber' or 'mse', got {cfg.loss!r}")
+
+
+def _pick(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """Q(s, a) from maps q (B, A, H, W) at actions (B, 3) = (channel, v, u)."""
+    b = torch.arange(q.shape[0], device=q.device)
+    return q[b, action[:, 0], action[:, 1], action[:, 2]]
+
+
+class DoubleDQN(RLAlgorithm):
+    """Owns the target networks and the optimizers; the policy owns the online networks."""
+
+    config_class = DoubleDQNConfig
+    name = "double_dqn"
+
+    def __init__(self, policy, config: DoubleDQNConfig):
+        self.policy = policy
+        self.config = config
+        self.target_gnet = copy.deepcopy(policy.gnet).requires_grad_(False)
+        self.target_mtc = copy.deepcopy(policy.mtc).requires_grad_(False) if policy.mtc is not None else None
+        self.optimizers = self.make_optimizers_and_scheduler()
+        self.updates = 0
+
+    def make_optimizers_and_scheduler(self) -> dict:
+        p = self.policy.config
+        opts = {"grasp": torch.optim.Adam(self.policy.gnet.parameters(), lr=p.optimizer_lr)}
+        if self.policy.mtc is not None:
+            opts["throw"] = torch.optim.Adam(self.policy.mtc.parameters(), lr=p.optimizer_lr)
+        self.schedulers = {k: torch.optim.lr_scheduler.ExponentialLR(o, gamma=p.lr_decay)
+                           for k, o in opts.items()}
+        return opts
+
+    def get_optimizers(self) -> dict:
+        return self.optimizers
+
+    # ---------------------------------------------------------------- the grasp agent
+    def grasp_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        s, s_next = batch["state"], batch["next_state"]
+        policy = self.policy
+        q, _, _ = policy.gnet(s[S.COLOR], s[S.DEPTH], s[S.TARGET][:, :2])
+        q_sa = _pick(q, batch["action"])
+        with torch.no_grad():
+            valid = policy.grasp_mask(s_next[S.DEPTH]).expand(-1, q.shape[1], -1, -1)
+            q_online_next, _, _ = policy.gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
+            q_target_next, _, _ = self.target_gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
+            q_online_next = q_online_next.masked_fill(~valid, float("-inf")).flatten(1)
+            y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_grasp,
+                                  q_online_next, q_target_next.flatten(1))
+        loss = td_loss(q_sa, y, self.config)
+        return loss, {"grasp_loss": loss.item(), "grasp_q": q_sa.detach().mean().item(), "grasp_y": y.mean().item()}
+
+    # ---------------------------------------------------------------- the throw agent
+    def throw_q(self, mtc, state: dict) -> torch.Tensor:
+        """Q_t maps; G-Net (and ARE-Net) features are inputs, without gradient (frozen)."""
+        p = self.policy
+        color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
+        with torch.no_grad():
+            q_g, g_u, g_p = p.gnet(color, depth, target)
+            k_u = p.are_net.image_features(color, depth) if p.config.mtc_uses_are_features else None
+        return mtc(color=color, depth=depth, target_xy=target, mass=state[S.MASS],
+                   g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u)
+
+    def throw_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        q_sa = _pick(self.throw_q(self.policy.mtc, batch["state"]), batch["action"])
+        with torch.no_grad():
+            y = batch["reward"].clone()
+            if self.config.gamma_throw > 0:  # a throw agent that looks past its own throw
+                s_next = batch["next_state"]
+                k = self.policy.config.compensation_bins
+                online = self.throw_q(self.policy.mtc, s_next)
+                target = self.throw_q(self.target_mtc, s_next)
+                # the next grasp pixel is not known here: value the next state at the same pixel
+                a = batch["action"]
+                pix = lambda q: q[torch.arange(len(a)), :, a[:, 1], a[:, 2]].reshape(-1, k)  # noqa: E731
+                y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_throw,
+                                      pix(online), pix(target))
+        loss = td_loss(q_sa, y, self.config)
+        return loss, {"throw_loss": loss.item(), "throw_q": q_sa.detach().mean().item()}
+
+    # ---------------------------------------------------------------- one training step
+    def _step(self, name: str, loss: torch.Tensor, params) -> float:
+        opt = self.optimizers[name]
+        opt.zero_grad()
+        loss.backward()
+        norm = torch.nn.utils.clip_grad_norm_(params, self.policy.config.grad_clip_norm)
+        opt.step()
+        self.schedulers[name].step()
+        return float(norm)
+
+    def update(self, batch_iterator) -> TrainingStats:
+        """One step: next(batch_iterator) gives {"grasp": batch or None, "throw": batch or None}."""
+        batches = next(batch_iterator)
+        stats = TrainingStats()
+        if batches.get("grasp") is not None:
+            loss, info = self.grasp_loss(batches["grasp"])
+            stats.grad_norms["grasp"] = self._step("grasp", loss, self.policy.gnet.parameters())
+            stats.losses.update({"grasp_loss": info.pop("grasp_loss")})
+            stats.extra.update(info)
+        if batches.get("throw") is not None and self.policy.mtc is not None:
+            loss, info = self.throw_loss(batches["throw"])
+            stats.grad_norms["throw"] = self._step("throw", loss, self.policy.mtc.parameters())
+            stats.losses.update({"throw_loss": info.pop("throw_loss")})
+            stats.extra.update(info)
+        self.updates += 1
+        self.optimization_step = self.updates
+        if self.updates % self.config.target_update_period == 0:
+            self.sync_targets()
+        return stats
+
+    def sync_targets(self) -> None:
+        self.target_gnet.load_state_dict(self.policy.gnet.state_dict())
+        if self.target_mtc is not None:
+            self.target_mtc.load_state_dict(self.policy.mtc.state_dict())
+
+    # ---------------------------------------------------------------- checkpointing
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        out = {f"target_gnet.{k}": v for k, v in self.target_gnet.state_dict().items()}
+        if self.target_mtc is not None:
+            out.update({f"target_mtc.{k}": v for k, v in self.target_mtc.state_dict().items()})
+        return out
+
+    def load_state_dict(self, state_dict: dict[str, torch.Tensor], device="cpu") -> None:
+        self.target_gnet.load_state_dict({k[len("target_gnet."):]: v for k, v in state_dict.items()
+                                          if k.startswith("target_gnet.")})
+        if self.target_mtc is not None:
+            self.target_mtc.load_state_dict({k[len("target_mtc."):]: v for k, v in state_dict.items()
+                                             if k.startswith("target_mtc.")})
+
+    def load_weights(self, weights: dict, device="cpu") -> None:
+        self.policy.load_state_dict(weights, strict=False)
+
+    def get_weights(self) -> dict:
+        return self.policy.state_dict()
+
+    def training_state(self) -> dict:
+        """Everything besides the policy's weights that an exact resume needs."""
+        return {"targets": self.state_dict(), "updates": self.updates,
+                "optimizers": {k: o.state_dict() for k, o in self.optimizers.items()},
+                "schedulers": {k: s.state_dict() for k, s in self.schedulers.items()}}
+
+    def load_training_state(self, state: dict) -> None:
+        self.load_state_dict(state["targets"])
+        self.updates = state["updates"]
+        self.optimization_step = self.updates
+        for k, o in self.optimizers.items():
+            o.load_state_dict(state["optimizers"][k])
+        for k, s in self.schedulers.items():
+            s.load_state_dict(state["schedulers"][k])

@@ -1,0 +1,214 @@
+"""Configurations of CGTL and the methods the paper compares it with (Tables I-IV).
+
+Every method is the same two-agent machine with switches: which throw reference (LTR, the
+ideal projectile, or none), whether MTC-Net compensates and what it sees (mass, the grasp
+affordances Q_g, ARE-Net's image features), whether it shares G-Net's encoders, whether the
+grasp reward carries the throw's performance, and whether the grasp agent keeps learning
+online. Each method is its own registered lerobot config type (`--policy.type=cgtl_i`, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
+from lerobot.optim.optimizers import AdamConfig
+
+from cgtl_lr.datasets import schema as S
+from cgtl_lr.policies.schedulers import ExponentialDecaySchedulerConfig
+
+REFERENCES = ("ltr", "ipe", "none")
+
+
+@PreTrainedConfig.register_subclass("cgtl")
+@dataclass
+class CGTLConfig(PreTrainedConfig):
+    """CGTL: G-Net grasps; LTR and MTC-Net throw; the throw's performance is in r_g and
+    Q_g is in MTC-Net's input (paper Fig. 2)."""
+
+    # --- networks (paper Figs. 3-4) -------------------------------------------------------
+    backbone: str = "resnet18"  # the paper's is resnet50; resnet18 is the CPU default
+    pretrained_backbone_weights: str | None = None  # a local torchvision state-dict file
+    encoder_resolution: int = 224  # heightmaps are resized to this for the encoders
+    image_size: int = 224  # heightmap size; Q_g and Q_t come out at this resolution
+    rotations: int = 18  # channels of Q_g, phi_i = i * 180 / rotations degrees
+    fusion_channels: int = 128
+
+    # --- the throw agent ------------------------------------------------------------------
+    reference: str = "ltr"  # v_r from: ltr (ARE-Net + PE-AD) | ipe (ideal projectile) | none
+    compensation: bool = True  # MTC-Net adds v_c (False: ||v|| = v_r)
+    compensation_bins: int = 13  # discrete v_c values Q_t scores, evenly spaced
+    compensation_range: float = 0.3  # m/s: v_c in [-range, +range]
+    speed_range: tuple[float, float] = (0.6, 2.4)  # m/s: the bins with reference none (v = v_c)
+    mtc_uses_mass: bool = True
+    mtc_uses_grasp_affordance: bool = True  # Q_g into MTC-Net
+    mtc_uses_are_features: bool = True  # ARE-Net's image features k_u into MTC-Net
+    shared_encoders: bool = True  # MTC-Net reuses G-Net's (frozen) encoders; False: CGTL-I
+
+    # --- rewards (Eqs. 14-15) -------------------------------------------------------------
+    grasp_reward: float = 1.0  # r_0
+    throw_weight: float = 1.0  # weight of r_t inside r_g
+    throw_in_grasp_reward: bool = True  # False: CGTL-minus, G-LTR, G-IPE, RPGT
+    distance_scale: float = 0.05  # sigma of r_t = exp(-d / sigma) [m]
+
+    # --- learning -------------------------------------------------------------------------
+    grasp_learning_online: bool = True  # False: RPGT's grasping, trained from heuristic data only
+    are_net_path: str | None = None  # an ARE-Net checkpoint (trained first when missing)
+    are_backbone: str = "resnet18"  # the ARE-Net inside this policy (copied from its checkpoint)
+    are_encoder_resolution: int = 224
+    min_grasp_height: float = 0.003  # m: the grasp agent only picks pixels above the bin floor
+    optimizer_lr: float = 1e-3
+    lr_decay: float = 0.9995
+    grad_clip_norm: float = 1.0
+    device: str | None = "cpu"
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {"VISUAL": NormalizationMode.IDENTITY,
+                                 "STATE": NormalizationMode.IDENTITY})
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.reference not in REFERENCES:
+            raise ValueError(f"reference: expected one of {list(REFERENCES)}, got {self.reference!r}")
+        if self.reference == "none" and not self.compensation:
+            raise ValueError("compensation: a method without a throw reference needs MTC-Net "
+                             "(compensation: true) to choose the speed")
+        if self.compensation_bins < 2:
+            raise ValueError(f"compensation_bins: expected >= 2, got {self.compensation_bins}")
+        if not self.input_features:
+            size = self.image_size
+            self.input_features = {
+                S.COLOR: PolicyFeature(type=FeatureType.VISUAL, shape=(3, size, size)),
+                S.DEPTH: PolicyFeature(type=FeatureType.VISUAL, shape=(1, size, size)),
+                S.TARGET: PolicyFeature(type=FeatureType.STATE, shape=(3,)),
+                S.MASS: PolicyFeature(type=FeatureType.STATE, shape=(1,)),
+            }
+        if not self.output_features:
+            self.output_features = {S.ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+
+    # Compensation values v_c (or absolute speeds without a reference) of Q_t's channels.
+    def compensation_values(self) -> list[float]:
+        n = self.compensation_bins
+        if self.reference == "none":
+            lo, hi = self.speed_range
+        else:
+            lo, hi = -self.compensation_range, self.compensation_range
+        return [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        return AdamConfig(lr=self.optimizer_lr, grad_clip_norm=self.grad_clip_norm)
+
+    def get_scheduler_preset(self) -> ExponentialDecaySchedulerConfig:
+        return ExponentialDecaySchedulerConfig(gamma=self.lr_decay)
+
+    def validate_features(self) -> None:
+        for key in (S.COLOR, S.DEPTH, S.TARGET):
+            if key not in self.input_features:
+                raise ValueError(f"{self.type} input_features: expected {key}")
+
+
+# Table I-III baselines and variants (paper IV-B), then the Table IV ablations (which of v_r,
+# the mass and Q_g MTC-Net gets). Each only changes defaults of CGTLConfig.
+@PreTrainedConfig.register_subclass("cgtl_i")
+@dataclass
+class CGTLIConfig(CGTLConfig):
+    """CGTL-I: MTC-Net with its own image and position encoders."""
+
+    shared_encoders: bool = False
+
+
+@PreTrainedConfig.register_subclass("cgtl_minus")
+@dataclass
+class CGTLMinusConfig(CGTLConfig):
+    """CGTL-minus: no throw performance in the grasp reward, no Q_g into MTC-Net."""
+
+    throw_in_grasp_reward: bool = False
+    mtc_uses_grasp_affordance: bool = False
+
+
+@PreTrainedConfig.register_subclass("g_ltr")
+@dataclass
+class GLTRConfig(CGTLConfig):
+    """G-LTR: G-Net and the learning-based throw reference, no compensation."""
+
+    throw_in_grasp_reward: bool = False
+    compensation: bool = False
+
+
+@PreTrainedConfig.register_subclass("g_ipe")
+@dataclass
+class GIPEConfig(CGTLConfig):
+    """G-IPE: G-Net and the ideal projectile."""
+
+    throw_in_grasp_reward: bool = False
+    compensation: bool = False
+    reference: str = "ipe"
+
+
+@PreTrainedConfig.register_subclass("rpgt")
+@dataclass
+class RPGTConfig(CGTLConfig):
+    """RPGT (TossingBot-style residual physics): the ideal projectile plus a residual from
+    visual features only; grasping trained from the heuristic's recordings, not online."""
+
+    reference: str = "ipe"
+    throw_in_grasp_reward: bool = False
+    mtc_uses_mass: bool = False
+    mtc_uses_grasp_affordance: bool = False
+    mtc_uses_are_features: bool = False
+    grasp_learning_online: bool = False
+
+
+@PreTrainedConfig.register_subclass("cgtl_1")
+@dataclass
+class CGTL1Config(CGTLConfig):
+    """CGTL(1): no throw reference (MTC-Net scores absolute speeds), no mass, no Q_g."""
+
+    reference: str = "none"
+    mtc_uses_mass: bool = False
+    mtc_uses_grasp_affordance: bool = False
+
+
+@PreTrainedConfig.register_subclass("cgtl_2")
+@dataclass
+class CGTL2Config(CGTLConfig):
+    """CGTL(2): the throw reference v_r only."""
+
+    mtc_uses_mass: bool = False
+    mtc_uses_grasp_affordance: bool = False
+
+
+@PreTrainedConfig.register_subclass("cgtl_3")
+@dataclass
+class CGTL3Config(CGTLConfig):
+    """CGTL(3): v_r and the mass."""
+
+    mtc_uses_grasp_affordance: bool = False
+
+
+@PreTrainedConfig.register_subclass("cgtl_4")
+@dataclass
+class CGTL4Config(CGTLConfig):
+    """CGTL(4): v_r and the grasp affordance."""
+
+    mtc_uses_mass: bool = False
+
+
+METHOD_CONFIGS = {
+    "rpgt": RPGTConfig, "g_ipe": GIPEConfig, "g_ltr": GLTRConfig, "cgtl_minus": CGTLMinusConfig,
+    "cgtl_i": CGTLIConfig, "cgtl": CGTLConfig, "cgtl_1": CGTL1Config, "cgtl_2": CGTL2Config,
+    "cgtl_3": CGTL3Config, "cgtl_4": CGTL4Config,
+}

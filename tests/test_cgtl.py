@@ -1,0 +1,273 @@
+"""The CGTL agents (issue 5): Double DQN targets, rewards, Q-map shapes, offline learning from a
+recorded dataset, save/load, and resume equivalence."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performance
+from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef
+from cgtl_lr.learning.cgtl_training import CGTLTrainConfig, OnlineConfig, compensation_index, train_cgtl
+from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig, double_dqn_target
+from cgtl_lr.learning.replay import AttemptStore, TransitionBuffer
+from cgtl_lr.policies.cgtl import METHOD_CONFIGS, POLICY_CLASSES
+from cgtl_lr.sim.config import SceneConfig
+
+SMALL = dict(encoder_resolution=64, are_encoder_resolution=64, fusion_channels=32)
+
+
+def small_policy(kind: str = "cgtl", **kw):
+    torch.manual_seed(0)
+    return POLICY_CLASSES[kind](METHOD_CONFIGS[kind](**{**SMALL, **kw})).eval()
+
+
+def observation(seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    depth = np.zeros((224, 224, 1), np.float32)
+    depth[90:130, 80:140] = 0.03  # one object; the rest is the bin floor
+    mask = depth[..., 0] > 0
+    return {"color": rng.integers(0, 256, (224, 224, 3), dtype=np.uint8), "depth": depth,
+            "target": np.array([0.06, 0.64, -0.30]), "mass": np.array([0.05]), "grasp_mask": mask}
+
+
+# ----------------------------------------------------------------------------- Double DQN
+def test_double_dqn_target_online_picks_target_values():
+    q_online_next = torch.tensor([[1.0, 5.0, 3.0], [2.0, 0.0, 4.0], [9.0, float("-inf"), 0.0]])
+    q_target_next = torch.tensor([[10.0, 20.0, 30.0], [40.0, 50.0, 60.0], [7.0, 99.0, 8.0]])
+    reward = torch.tensor([1.0, 0.5, 0.0])
+    done = torch.tensor([0.0, 1.0, 0.0])
+    y = double_dqn_target(reward, done, 0.5, q_online_next, q_target_next)
+    # row 0: online argmax is action 1 -> target's 20 (not the target's own max, 30)
+    # row 1: done -> the reward alone; row 2: the masked (-inf) action is never picked
+    assert y.tolist() == pytest.approx([1.0 + 0.5 * 20.0, 0.5, 0.5 * 7.0])
+
+
+def test_grasp_loss_uses_the_target_network_for_values():
+    policy = small_policy("g_ipe")
+    algo = DoubleDQN(policy, DoubleDQNConfig(gamma_grasp=1.0, batch_size=2))
+    store = AttemptStore(2)
+    obs = observation()
+    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+    buf = TransitionBuffer(store, 2)
+    buf.add(0, (3, 100, 100), 0.0, 1, False)
+    batch = buf.batch(np.array([0]))
+    with torch.no_grad():
+        for p in algo.target_gnet.decoder[-2].parameters():  # the target's last layer: a constant 7
+            p.zero_()
+        algo.target_gnet.decoder[-2].bias.fill_(7.0)
+    _, info = algo.grasp_loss(batch)
+    assert info["grasp_y"] == pytest.approx(7.0)  # r = 0, gamma = 1, Q_target(s', .) = 7
+
+
+def test_epsilon_schedule_is_linear_then_flat():
+    cfg = DoubleDQNConfig(epsilon_start=0.5, epsilon_end=0.1, epsilon_decay_attempts=100)
+    assert [cfg.epsilon(a) for a in (0, 50, 100, 500)] == pytest.approx([0.5, 0.3, 0.1, 0.1])
+
+
+# ----------------------------------------------------------------------------- rewards
+@pytest.mark.parametrize("success, error, include, expected", [
+    (False, 0.0, True, 0.0),  # no grasp: nothing, whatever the throw
+    (True, float("nan"), True, 1.0),  # grasped, landing not seen: r_0 only
+    (True, 0.0, True, 2.0),  # on the target: r_0 + r_t with r_t = 1
+    (True, 0.05, True, 1.0 + np.exp(-1.0)),  # one sigma away
+    (True, 0.0, False, 1.0),  # CGTL-minus: no throw term
+])
+def test_grasp_reward_cases(success, error, include, expected):
+    cfg = RewardConfig(include_throw=include)
+    assert grasp_reward(success, throw_performance(error, cfg), cfg) == pytest.approx(expected)
+
+
+def test_throw_performance_grows_as_the_landing_gets_closer():
+    cfg = RewardConfig()
+    r = [throw_performance(d, cfg) for d in (0.2, 0.1, 0.05, 0.01, 0.0)]
+    assert r == sorted(r) and r[-1] == 1.0 and 0 < r[0] < 0.02
+
+
+def test_compensation_index_maps_recorded_speeds_to_bins():
+    cfg = METHOD_CONFIGS["cgtl"](**SMALL)  # 13 bins over +-0.3 m/s, 0.05 apart
+    assert compensation_index(cfg, 1.10, 1.00) == 8  # v_c = +0.10
+    assert compensation_index(cfg, 1.00, 1.00) == 6
+    assert compensation_index(cfg, 2.00, 1.00) == -1  # outside the bins: not a transition
+    none = METHOD_CONFIGS["cgtl_1"](**SMALL)  # absolute speeds 0.6 ... 2.4
+    assert compensation_index(none, 0.6, 123.0) == 0
+
+
+# ----------------------------------------------------------------------------- networks
+def test_q_map_shapes_at_the_paper_resolution():
+    policy = small_policy("cgtl", encoder_resolution=224, are_encoder_resolution=224)
+    color, depth, target = torch.rand(2, 3, 224, 224), torch.rand(2, 1, 224, 224) * 0.05, torch.rand(2, 2)
+    with torch.no_grad():
+        q_g, g_u, g_p = policy.gnet(color, depth, target)
+        q_t = policy.throw_q(color, depth, target, torch.tensor([0.05, 0.1]))
+    assert q_g.shape == (2, 18, 224, 224)
+    assert g_u.shape[-2:] == (7, 7) and g_p.shape == (2, 1, 7, 7)
+    assert q_t.shape == (2, 13, 224, 224)
+
+
+def test_method_switches_build_the_right_networks():
+    assert small_policy("g_ltr").mtc is None and small_policy("g_ltr").are_net is not None
+    assert small_policy("g_ipe").are_net is None
+    assert hasattr(small_policy("cgtl_i").mtc, "image_encoder")
+    assert not hasattr(small_policy("cgtl").mtc, "image_encoder")
+    assert not hasattr(small_policy("cgtl_minus").mtc, "affordance_encoder")
+    rpgt = METHOD_CONFIGS["rpgt"]()
+    assert rpgt.reference == "ipe" and not rpgt.grasp_learning_online and not rpgt.mtc_uses_mass
+
+
+def test_decisions_stay_on_objects_and_compose_the_throw_speed():
+    policy = small_policy("cgtl")
+    obs = {**observation(), "mass": np.array([0.2])}  # k / m small enough for a drag solution
+    grasp = policy.choose_grasp(obs)
+    u, v = grasp.pixel
+    assert obs["depth"][v, u, 0] > 0 and 0 <= grasp.rotation < 18
+    throw = policy.choose_throw(obs, grasp, {"distance": 0.6, "height": -0.4, "elevation": np.pi / 4})
+    assert throw.speed == pytest.approx(throw.reference_speed + throw.compensation_speed)
+    assert np.isclose(policy.config.compensation_values(), throw.compensation_speed).any()
+    ipe = small_policy("g_ipe").choose_throw(obs, grasp, {"distance": 0.6, "height": -0.4, "elevation": np.pi / 4})
+    assert throw.reference_speed > ipe.speed  # drag needs a faster throw than the ideal projectile
+
+
+def test_bad_config_names_the_field():
+    with pytest.raises(ValueError, match="reference"):
+        METHOD_CONFIGS["cgtl"](reference="magic")
+    with pytest.raises(ValueError, match="compensation_bins"):
+        METHOD_CONFIGS["cgtl"](compensation_bins=1)
+
+
+def test_save_and_load_round_trip(tmp_path):
+    from cgtl_lr.policies.factory import load_trained_policy
+
+    policy = small_policy("cgtl")
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.add_(0.01 * torch.randn_like(p))  # not the initial weights
+    policy.save_pretrained(tmp_path / "ckpt")
+    loaded = load_trained_policy(tmp_path / "ckpt")
+    assert type(loaded) is type(policy) and json.loads((tmp_path / "ckpt" / "config.json").read_text())["type"] == "cgtl"
+    for (k, a), b in zip(policy.state_dict().items(), loaded.state_dict().values()):
+        assert torch.equal(a, b), k
+    obs = observation(3)
+    geometry = {"distance": 0.6, "height": -0.4, "elevation": np.pi / 4}
+    g1, g2 = policy.choose_grasp(obs), loaded.choose_grasp(obs)
+    assert (g1.pixel, g1.rotation) == (g2.pixel, g2.rotation)
+    assert policy.choose_throw(obs, g1, geometry) == loaded.choose_throw(obs, g2, geometry)
+
+
+# ----------------------------------------------------------------------------- training
+@pytest.fixture(scope="module")
+def mixed_dataset(tmp_path_factory):
+    """Random grasps (some lift something, most do not) in 3 sessions of 5 attempts."""
+    from cgtl_lr.recorders.config import DatasetRecordConfig, EpisodeConfig, RecordConfig
+    from cgtl_lr.recorders.recorder import record
+    from cgtl_lr.recorders.config import RecordPolicyConfig as PolicyConfig
+
+    root = tmp_path_factory.mktemp("mixed") / "mixed"
+    cfg = RecordConfig(dataset=DatasetRecordConfig(repo_id="local/mixed", root=str(root), num_episodes=3),
+                       episode=EpisodeConfig(max_attempts=5), scene=SceneConfig(num_objects=4),
+                       policy=PolicyConfig(type="random"), seed=3, progress=False)
+    record(cfg)
+    return root
+
+
+def test_offline_training_ranks_successful_grasps_above_failed_ones(mixed_dataset, tmp_path):
+    from cgtl_lr.datasets.loading import load_attempts
+    from cgtl_lr.datasets import schema as S
+
+    cfg = CGTLTrainConfig(dataset=DatasetRef("local/mixed", str(mixed_dataset)), output_dir=str(tmp_path / "g"),
+                          algorithm=DoubleDQNConfig(batch_size=4, target_update_period=25),
+                          offline_steps=240, online=OnlineConfig(attempts=0), checkpoint_every=1000,
+                          log_every=20, progress=False)
+    policy_cfg = METHOD_CONFIGS["g_ipe"](**SMALL, lr_decay=1.0)
+    result = train_cgtl(cfg, policy_cfg)
+    policy = POLICY_CLASSES["g_ipe"].from_pretrained(result["checkpoint"])
+    attempts = load_attempts(mixed_dataset, [S.ACTION, S.GRASP_SUCCESS, S.VALID], videos=[S.COLOR, S.DEPTH])
+    valid = attempts.column(S.VALID).astype(bool).reshape(-1)
+    success = attempts.column(S.GRASP_SUCCESS).astype(bool).reshape(-1)[valid]
+    assert 0 < success.sum() < len(success), "the fixture needs successes and failures"
+    color = torch.from_numpy(attempts.images[S.COLOR][valid]).permute(0, 3, 1, 2).float() / 255
+    depth = torch.from_numpy(attempts.images[S.DEPTH][valid].astype(np.float32)).reshape(len(color), 1, 224, 224)
+    target = torch.from_numpy(load_attempts(mixed_dataset, [S.TARGET]).column(S.TARGET)[valid][:, :2].astype(np.float32))
+    action = attempts.column(S.ACTION)[valid]
+    with torch.no_grad():
+        q = policy.gnet(color, depth, target)[0]
+    q_logged = q[torch.arange(len(q)), action[:, 2].astype(int), action[:, 1].astype(int), action[:, 0].astype(int)]
+    q_ok, q_fail = q_logged[torch.from_numpy(success)], q_logged[torch.from_numpy(~success)]
+    pairs = (q_ok[:, None] > q_fail[None, :]).float().mean()  # AUC of successes over failures
+    assert float(pairs) >= 0.9, (q_ok, q_fail)
+    log = np.genfromtxt(tmp_path / "g" / "train_log.csv", delimiter=",", names=True, dtype=None, encoding=None)
+    assert log["grasp_loss"][-1] < log["grasp_loss"][0]
+
+
+def _tiny_run(root, out, **kw) -> CGTLTrainConfig:
+    return CGTLTrainConfig(
+        dataset=DatasetRef("local/mixed", str(root)), output_dir=str(out),
+        algorithm=DoubleDQNConfig(batch_size=2, target_update_period=3, epsilon_decay_attempts=4),
+        offline_steps=4, checkpoint_every=2, log_every=1, progress=False, seed=5,
+        are_net=AreNetTrainConfig(steps=2, batch_size=2),
+        online=OnlineConfig(attempts=3, max_attempts_per_session=2, scene=SceneConfig(num_objects=3)), **kw)
+
+
+def test_resume_continues_to_the_same_result(mixed_dataset, tmp_path, monkeypatch):
+    policy_cfg = lambda: METHOD_CONFIGS["cgtl"](**SMALL)  # noqa: E731
+    whole = train_cgtl(_tiny_run(mixed_dataset, tmp_path / "whole"), policy_cfg())
+
+    # The same run, stopped by a crash in the online phase's 2nd session, then resumed.
+    calls = {"n": 0}
+    original = DoubleDQN.update
+
+    def crashing(self, batches):
+        calls["n"] += 1
+        if calls["n"] == 4 + 3:  # 4 offline updates, then the 3rd online attempt's update
+            raise KeyboardInterrupt("simulated crash")
+        return original(self, batches)
+
+    monkeypatch.setattr(DoubleDQN, "update", crashing)
+    with pytest.raises(KeyboardInterrupt):
+        train_cgtl(_tiny_run(mixed_dataset, tmp_path / "split"), policy_cfg())
+    monkeypatch.setattr(DoubleDQN, "update", original)
+    resumed = train_cgtl(_tiny_run(mixed_dataset, tmp_path / "split", resume=True), policy_cfg())
+
+    for key in ("offline_steps", "online_attempts", "online_sessions", "online_grasp_success"):
+        assert resumed[key] == whole[key], key
+    a = POLICY_CLASSES["cgtl"].from_pretrained(whole["checkpoint"]).state_dict()
+    b = POLICY_CLASSES["cgtl"].from_pretrained(resumed["checkpoint"]).state_dict()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    from cgtl_lr.datasets.validate import validate_dataset
+
+    for run in ("whole", "split"):  # the online attempts are a valid dataset, none lost or doubled
+        root = tmp_path / run / "online_dataset"
+        assert validate_dataset(root) == []
+        info = json.loads((root / "meta" / "info.json").read_text())
+        assert info["total_frames"] == whole["online_attempts"]
+        assert info["total_episodes"] == whole["online_sessions"]
+
+
+def test_recording_with_a_trained_checkpoint(tmp_path):
+    """cgtl-record --policy.path=CHECKPOINT: the trained policy grasps and throws."""
+    from cgtl_lr.datasets.loading import load_attempts
+    from cgtl_lr.datasets import schema as S
+    from cgtl_lr.recorders.config import DatasetRecordConfig, EpisodeConfig, RecordConfig, RecordPolicyConfig
+    from cgtl_lr.recorders.recorder import record
+
+    policy = small_policy("cgtl")
+    policy.save_pretrained(tmp_path / "ckpt")
+    root = tmp_path / "by_cgtl"
+    record(RecordConfig(dataset=DatasetRecordConfig(repo_id="local/by_cgtl", root=str(root), num_episodes=1),
+                        episode=EpisodeConfig(max_attempts=3), scene=SceneConfig(num_objects=3),
+                        policy=RecordPolicyConfig(type="cgtl", path=str(tmp_path / "ckpt")), seed=1,
+                        progress=False))
+    from cgtl_lr.datasets.validate import validate_dataset
+
+    assert validate_dataset(root) == []
+    a = load_attempts(root, [S.ACTION, S.THROWN, S.COMPENSATION_SPEED, S.REFERENCE_SPEED])
+    assert len(a) >= 1
+    thrown = a.column(S.THROWN).astype(bool).reshape(-1)
+    v_c = a.column(S.COMPENSATION_SPEED).reshape(-1)[thrown]
+    assert all(np.isclose(policy.config.compensation_values(), c).any() for c in v_c)  # MTC-Net's bins
+    assert (a.column(S.ACTION)[:, 2] < 18).all()

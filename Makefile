@@ -7,7 +7,7 @@ PYTHON ?= $(shell command -v python3.12 2>/dev/null || echo python3.12)
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench venv clean-venv
+.PHONY: run test bench bench-paper bench-paper-full venv clean-venv
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 12), sys.version' 2>/dev/null || \
@@ -27,6 +27,13 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bench_sim.py
 	$(VENV)/bin/python benchmarks/bench_pead.py
+	$(VENV)/bin/python benchmarks/bench_policy.py
+
+bench-paper: $(STAMP)
+	$(VENV)/bin/cgtl-bench-paper --preset=reduced
+
+bench-paper-full: $(STAMP)
+	$(VENV)/bin/cgtl-bench-paper --preset=full
 
 clean-venv:
 	rm -rf $(VENV)

@@ -125,6 +125,7 @@ class AreNetTrainConfig:
     seed: int = 0
     log_every: int = 25
     save_every: int = 500
+    augment: bool = True  # random quarter turns and mirror images of each batch (k is pose-free)
     progress: bool = True
 
 
@@ -150,7 +151,7 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
     from tqdm.auto import tqdm
 
     from cgtl_lr.policies.are_net.modeling_are_net import AreNetPolicy
-    from cgtl_lr.policies.are_net.processor_are_net import batch_from_attempts
+    from cgtl_lr.policies.are_net.processor_are_net import batch_from_attempts, dihedral
 
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -169,17 +170,22 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
     train_rows, test_rows = split(len(labels), cfg.test_fraction, cfg.seed)
 
     policy = AreNetPolicy(policy_cfg).to(policy_cfg.device)
+    # Start from the typical label, not k_max / 2: the first updates then refine per object
+    # instead of first pulling every pixel down by a factor of two.
+    policy.start_at(float(np.median(labels[train_rows])))
     optimizer = policy_cfg.get_optimizer_preset().build(policy.get_optim_params())
     scheduler = policy_cfg.get_scheduler_preset().build(optimizer, cfg.steps)
     log_path = out / "train_log.csv"
     with open(log_path, "w", newline="") as f:
-        csv.writer(f).writerow(["step", "loss", "k_mse", "lr"])
+        csv.writer(f).writerow(["step", "loss", "k_mse", "test_k_mse", "lr"])
     bar = tqdm(range(1, cfg.steps + 1), desc="ARE-Net", disable=not cfg.progress, dynamic_ncols=True)
     running = []
     for step in bar:
         policy.train()
         rows = rng.choice(train_rows, size=min(cfg.batch_size, len(train_rows)), replace=False)
         batch = batch_from_attempts(attempts, rows, labels, policy_cfg.device)
+        if cfg.augment:
+            batch = dihedral(batch, int(rng.integers(4)), bool(rng.integers(2)))
         loss, metrics = policy.forward(batch)
         optimizer.zero_grad()
         loss.backward()
@@ -191,9 +197,12 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
             loss_avg, mse_avg = np.mean(running, axis=0)
             running = []
             lr = optimizer.param_groups[0]["lr"]
-            bar.set_postfix(loss=f"{loss_avg:.2e}", k_mse=f"{mse_avg:.2e}", lr=f"{lr:.1e}")
+            # Watched, never used to pick a checkpoint: the last one is what gets reported.
+            test_mse = (float(np.mean((evaluate_k(policy, attempts, labels, test_rows) - labels[test_rows]) ** 2))
+                        if len(test_rows) else float("nan"))
+            bar.set_postfix(loss=f"{loss_avg:.2e}", k_mse=f"{mse_avg:.2e}", test=f"{test_mse:.2e}", lr=f"{lr:.1e}")
             with open(log_path, "a", newline="") as f:
-                csv.writer(f).writerow([step, loss_avg, mse_avg, lr])
+                csv.writer(f).writerow([step, loss_avg, mse_avg, test_mse, lr])
         if step % cfg.save_every == 0 or step == cfg.steps:
             policy.save_pretrained(out / "checkpoints" / "last")
     predicted = evaluate_k(policy, attempts, labels, test_rows)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from lerobot.configs.policies import PreTrainedConfig
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performance
@@ -69,6 +70,13 @@ class CGTLTrainConfig:
     resume: bool = False
     progress: bool = True
     max_replay_attempts: int = 12000  # capacity of the replay buffers (attempts)
+
+
+@dataclass
+class CGTLTrainPipeline(CGTLTrainConfig):
+    """What `cgtl-train --config policies/<method>.yaml` parses: the training and the policy."""
+
+    policy: PreTrainedConfig | None = None
 
 
 # ----------------------------------------------------------------------------- data

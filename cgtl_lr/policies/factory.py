@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from cgtl_lr.policies.base import GraspThrowPolicy
 from cgtl_lr.policies.scripted import HeuristicPolicy, RandomPolicy
 
 SCRIPTED = {"heuristic": HeuristicPolicy, "random": RandomPolicy}
+
+
+@dataclass
+class PolicyChoice:
+    """`--policy.*` of the commands that run a policy (cgtl-record, cgtl-eval)."""
+
+    type: str = "heuristic"  # heuristic | random (no training), or the type of a trained one
+    path: str | None = None  # a trained policy checkpoint (save_pretrained directory)
+    device: str = "cpu"
 
 
 def _trained_policy_classes() -> dict:

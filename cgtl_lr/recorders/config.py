@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cgtl_lr.datasets.rewards import RewardConfig
+from cgtl_lr.policies.factory import PolicyChoice
 from cgtl_lr.sim.config import SceneConfig
 
 
@@ -35,11 +36,7 @@ class EpisodeConfig:
     max_attempts: int = 30  # a bin session ends when the bin is empty or after this many
 
 
-@dataclass
-class RecordPolicyConfig:
-    type: str = "heuristic"  # heuristic | random | any trained policy type (with path)
-    path: str | None = None  # a trained policy checkpoint (save_pretrained directory)
-    device: str = "cpu"
+RecordPolicyConfig = PolicyChoice  # the name the recorder has always used
 
 
 @dataclass

@@ -267,7 +267,7 @@ class ShardRecorder:
 
         `on_attempt(frame)` runs after each attempt (online learning hooks in here).
         """
-        from cgtl_lr.sim.simulator import InvalidAction
+        from cgtl_lr.sim.rollout import run_attempt
 
         cfg = self.cfg
         obs, info = env.reset(seed=seed)
@@ -279,26 +279,10 @@ class ShardRecorder:
         while True:
             target, compartment = env.target.copy(), env.target_compartment
             seg = sim.observe(with_segmentation=True).segmentation.copy()
-            decision = policy.choose_grasp(obs)
-            action = {"grasp_pixel": np.asarray(decision.pixel), "rotation": decision.rotation}
-            try:
-                obs_after, _, terminated, truncated, info = env.step(action)
-            except InvalidAction as exc:  # a policy asked for an impossible grasp: a failed one
-                logger.warning("invalid grasp from the policy (%s); counted as a miss", exc)
-                obs_after, terminated, truncated = obs, False, False
-                info = {"invalid": False, "grasp": None, "grasp_success": False}
-            grasp, throw, throw_decision = info.get("grasp"), None, None
-            valid = not info.get("invalid", False)
-            if valid and info.get("grasp_success"):
-                # The throw sees the heightmaps taken before the grasp, the measured mass, and
-                # the grasped object's mask (from the heightmap difference).
-                throw_obs = dict(obs_after, grasp_mask=info["grasp"].object_mask)
-                throw_decision = policy.choose_throw(throw_obs, decision, env.throw_geometry())
-                obs_next, _, terminated, truncated, info = env.step({"speed": [throw_decision.speed]})
-                valid = not info.get("invalid", False)
-                throw = info.get("throw") if valid else None
-            else:
-                obs_next = obs_after
+            step = run_attempt(env, policy, obs)
+            decision, grasp, throw, throw_decision = step.decision, step.grasp, step.throw, step.throw_decision
+            valid, obs_next = step.valid, step.next_observation
+            terminated, truncated = step.terminated, step.truncated
             landing_before = throw.landing_before if throw is not None else box_view
             landing_after = throw.landing_after if throw is not None else box_view
             box_view = landing_after

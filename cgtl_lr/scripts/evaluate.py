@@ -1,11 +1,23 @@
-"""cgtl-eval: measure a trained checkpoint.
+"""cgtl-eval: measure a policy (or an ARE-Net checkpoint).
+
+A grasp-throw policy, on rounds of simulated attempts on one split (paper Eqs. 16-18):
+
+    cgtl-eval --policy.path=outputs/train/cgtl/checkpoints/last   # or --policy.type=heuristic
+              --eval.split=seen|unseen|new_position|far_position|custom --eval.rounds=3 \\
+              --eval.attempts=20 --output_dir=DIR --seed=0
+              [--eval.objects=DIR|a.yaml,b.yaml --eval.box_offset="[0,0.1]" --eval.box_yaw_deg=0]
+
+writes metrics.json (gsr, tsr, cr as {mean, std} over rounds, per-round and per-object rows),
+attempts.csv (one row an attempt) and per_object.png to the output directory.
+
+An ARE-Net checkpoint, on recorded throws:
 
     cgtl-eval --policy.path=outputs/train/are_net/checkpoints/last \\
-              --dataset.repo_id=local/sim_seen [--dataset.root=DIR] [--all]
+              --dataset.repo_id=local/sim_seen [--dataset.root=DIR] [--all] [--output=FILE]
 
-For an ARE-Net checkpoint: the mean squared error of k on the held-out test attempts of its
-training (or on every labelled attempt of another dataset, or with --all), and the landing
-error of LTR (PE-AD with ARE-Net's k) against the ideal projectile on those throws, per object.
+the mean squared error of k on the held-out test attempts of its training (or on every labelled
+attempt of another dataset, or with --all), and the landing error of LTR (PE-AD with ARE-Net's
+k) against the ideal projectile on those throws, per object.
 """
 
 from __future__ import annotations
@@ -20,7 +32,61 @@ from cgtl_lr.scripts._exit import exit_now
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="cgtl-eval", description=__doc__.split("\n\n")[0])
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not _is_are_net_evaluation(argv):
+        return evaluate_policy(argv)
+    return evaluate_are_net_checkpoint(argv)
+
+
+def _is_are_net_evaluation(argv: list[str]) -> bool:
+    """ARE-Net is measured on a recorded dataset; everything else by acting in the simulator."""
+    if any(a.startswith("--dataset.") for a in argv):
+        return True
+    for i, a in enumerate(argv):
+        value = a.split("=", 1)[1] if a.startswith("--policy.path=") else (
+            argv[i + 1] if a == "--policy.path" and i + 1 < len(argv) else None)
+        if value and (Path(value) / "config.json").is_file():
+            return json.loads((Path(value) / "config.json").read_text()).get("type") == "are_net"
+    return False
+
+
+def evaluate_policy(argv: list[str]) -> int:
+    import logging
+
+    import draccus
+
+    from cgtl_lr.evaluation.runner import EvalConfig, evaluate
+    from cgtl_lr.sim.objects import ObjectSpecError
+
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    cfg = draccus.parse(config_class=EvalConfig, args=argv)
+    try:
+        metrics = evaluate(cfg)
+    except (ValueError, FileNotFoundError, ObjectSpecError, RuntimeError) as exc:
+        print(f"cgtl-eval: {exc}", file=sys.stderr)
+        return 2
+    out = cfg.resolved_output_dir()
+    print(f"{metrics['policy']} on the {metrics['split']} split, {metrics['rounds']} rounds of "
+          f"{metrics['attempts_per_round']} attempts (seed {metrics['seed']}):")
+    for name in ("gsr", "tsr", "cr"):
+        m = metrics[name]
+        print(f"  {name.upper()}: {_pct(m['mean'])} +- {_pct(m['std'])}")
+    print(f"  {'object':16s} {'throws':>6s} {'TSR':>6s} {'landing err cm':>14s} {'grasp-CoM cm':>12s}")
+    for name, row in metrics["per_object"].items():
+        err = row["median_landing_error"]
+        off = row["mean_grasp_offset_from_com"]
+        print(f"  {name:16s} {row['throws']:6d} {_pct(row['tsr']):>6s} "
+              f"{100 * err if err == err else float('nan'):14.1f} {100 * off if off == off else float('nan'):12.1f}")
+    print(f"metrics, attempts and a figure are in {out}")
+    return 0
+
+
+def _pct(x: float) -> str:
+    return "  n/a" if x != x else f"{100 * x:.1f}%"
+
+
+def evaluate_are_net_checkpoint(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="cgtl-eval", description="Measure an ARE-Net checkpoint.")
     parser.add_argument("--policy.path", dest="policy_path", required=True)
     parser.add_argument("--dataset.repo_id", dest="repo_id", required=True)
     parser.add_argument("--dataset.root", dest="root", default=None)

@@ -25,7 +25,7 @@ import cgtl_lr  # noqa: F401
 import cgtl_lr.policies.are_net  # noqa: F401  (registers the are_net config type)
 import cgtl_lr.policies.cgtl  # noqa: F401  (registers the CGTL-family config types)
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
-from cgtl_lr.learning.cgtl_training import CGTLTrainConfig, train_cgtl
+from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline as CGTLTrain, train_cgtl
 from cgtl_lr.scripts._exit import exit_now
 
 
@@ -33,11 +33,6 @@ from cgtl_lr.scripts._exit import exit_now
 class AreNetTrain(AreNetTrainConfig):
     policy: PreTrainedConfig | None = None
     dataset: DatasetRef = field(default_factory=DatasetRef)
-
-
-@dataclass
-class CGTLTrain(CGTLTrainConfig):
-    policy: PreTrainedConfig | None = None
 
 
 def normalise_args(argv: list[str]) -> list[str]:

@@ -10,6 +10,7 @@ mask (or over a patch around the grasp pixel when no mask is known yet).
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from lerobot.policies.pretrained import PreTrainedPolicy
@@ -57,6 +58,13 @@ class AreNetPolicy(PreTrainedPolicy):
         self.decoder = upsampling_decoder(c, 1)
 
     # ------------------------------------------------------------------ network
+    @torch.no_grad()
+    def start_at(self, k: float) -> None:
+        """Set the decoder's output bias so that an untrained ARC-map reads about k everywhere."""
+        p = min(max(k / self.config.k_max, 1e-3), 1 - 1e-3)
+        head = self.decoder[-1]
+        head.bias.fill_(float(np.log(p / (1 - p))))
+
     def image_features(self, color: Tensor, depth: Tensor) -> Tensor:
         """k_u: the shared 7 x 7 image features (MTC-Net reuses them)."""
         return self.encoder(color, depth)

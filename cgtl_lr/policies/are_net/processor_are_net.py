@@ -37,3 +37,25 @@ def observation_batch(observation: dict, mass: float, device="cpu") -> dict[str,
     color, depth = images_to_tensors(observation["color"][None], observation["depth"][None, ..., 0], device)
     return {S.COLOR: color, S.DEPTH: depth,
             S.MASS: torch.tensor([float(mass)], dtype=torch.float32, device=device)}
+
+
+def dihedral(batch: dict[str, torch.Tensor], quarter_turns: int, flip: bool) -> dict[str, torch.Tensor]:
+    """The batch seen rotated by `quarter_turns` x 90 degrees (then mirrored left-right when
+    `flip`): an object's air resistance does not depend on how it lies in the bin, so every
+    heightmap of a training attempt also teaches the seven other poses (data augmentation)."""
+    out = dict(batch)
+    image_keys = [k for k in (S.COLOR, S.DEPTH, MASK) if k in batch]
+    for key in image_keys:
+        x = torch.rot90(batch[key], quarter_turns, dims=(-2, -1))
+        out[key] = torch.flip(x, dims=(-1,)) if flip else x
+    if S.ACTION in batch:  # the grasp pixel (u, v) = (column, row) moves with the image
+        width = batch[S.COLOR].shape[-1]
+        action = batch[S.ACTION].clone()
+        u, v = action[:, 0].clone(), action[:, 1].clone()
+        for _ in range(quarter_turns % 4):  # rot90 counter-clockwise: (u, v) -> (v, W-1-u)
+            u, v = v, (width - 1) - u
+        if flip:
+            u = (width - 1) - u
+        action[:, 0], action[:, 1] = u, v
+        out[S.ACTION] = action
+    return out

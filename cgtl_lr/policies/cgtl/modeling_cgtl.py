@@ -270,6 +270,23 @@ class CGTLPolicy(PreTrainedPolicy):
         u, v = grasp.pixel
         return int(torch.argmax(q_t[0, :, v, u]))
 
+    @torch.inference_mode()
+    def maps(self, observation: dict, mass: float) -> dict[str, np.ndarray]:
+        """The paper's pictures of one scene (Figs. 7-8), each (H, W): the best grasp Q over
+        rotations, the ARC-map (k per pixel, for an object of `mass`) and the throwing
+        compensation velocity map (the best-scoring v_c per pixel) where the method has them."""
+        out = self._observe(observation)
+        maps = {"q_g": out["q_g"][0].amax(dim=0).float().cpu().numpy()}
+        m = torch.tensor([float(mass)], device=out["color"].device)
+        if self.are_net is not None:
+            arc = self.are_net.arc_map_from_features(out["k_u"], m, out["color"].shape[-2:])
+            maps["arc_map"] = arc[0, 0].float().cpu().numpy()
+        if self.mtc is not None:
+            q_t = self.mtc(color=out["color"], depth=out["depth"], target_xy=out["target"], mass=m,
+                           g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"))
+            maps["compensation"] = self.compensations[q_t[0].argmax(dim=0)].float().cpu().numpy()
+        return maps
+
     # ------------------------------------------------------------------- lerobot API
     def get_optim_params(self) -> dict:
         return [p for p in self.parameters() if p.requires_grad]

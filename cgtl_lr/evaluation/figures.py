@@ -1,0 +1,157 @@
+"""The bench's figures: online training curves (paper Fig. 6), Q_g / ARC-map / throwing
+compensation maps of sample scenes (Figs. 7-8) and the far-position grasp study."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cgtl_lr.evaluation.tables import DISPLAY  # noqa: E402
+
+
+def online_curve(train_log: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(attempts, running grasp success, running throw success) of a run's online phase."""
+    rows = []
+    with open(train_log) as f:
+        for row in csv.DictReader(f):
+            if row["phase"] == "online" and row["attempts"]:
+                rows.append((int(row["attempts"]), float(row["grasp_success"] or "nan"),
+                             float(row["throw_success"] or "nan")))
+    arr = np.array(rows, float).reshape(-1, 3)
+    return arr[:, 0], arr[:, 1], arr[:, 2]
+
+
+def training_curves(methods_dir: Path, methods: list[str], path: Path) -> Path:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharex=True)
+    drawn = 0
+    for method in methods:
+        log = methods_dir / method / "train_log.csv"
+        if not log.is_file():
+            continue
+        n, gsr, tsr = online_curve(log)
+        if not len(n):
+            continue
+        axes[0].plot(n, 100 * gsr, label=DISPLAY.get(method, method))
+        axes[1].plot(n, 100 * tsr, label=DISPLAY.get(method, method))
+        drawn += 1
+    if not drawn:
+        plt.close(fig)
+        raise FileNotFoundError(f"no online training logs under {methods_dir}")
+    for ax, name in zip(axes, ("grasp success", "throw success (into the target)")):
+        ax.set_xlabel("online training attempts")
+        ax.set_ylabel(f"running {name} [%]")
+        ax.set_ylim(0, 100)
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7, ncol=2)
+    fig.suptitle("Online training (paper Fig. 6): success rates since the online phase began")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def scene_maps(methods_dir: Path, methods: list[str], path: Path, *, seed: int = 0,
+               scenes: int = 2, mass: float = 0.05) -> Path:
+    """Colour heightmap, Q_g (best over rotations), ARC-map and compensation map of sample
+    bins, for the first trained method that has all three (CGTL when it was trained)."""
+    from cgtl_lr.policies.factory import load_trained_policy
+    from cgtl_lr.sim.env import GraspThrowEnv
+
+    order = ["cgtl"] + [m for m in methods if m != "cgtl"]
+    chosen = next((m for m in order if (methods_dir / m / "checkpoints" / "last" / "config.json").is_file()), None)
+    if chosen is None:
+        raise FileNotFoundError(f"no trained checkpoint under {methods_dir}")
+    policy = load_trained_policy(methods_dir / chosen / "checkpoints" / "last")
+    env = GraspThrowEnv()
+    try:
+        rows = []
+        for i in range(scenes):
+            obs, _ = env.reset(seed=seed + 100 + i)
+            rows.append((obs["color"], policy.maps(obs, mass), policy.choose_grasp(obs)))
+    finally:
+        env.close()
+    columns = ["colour heightmap", "Q_g (best rotation)", "ARC-map k [N s/m]", "compensation v_c [m/s]"]
+    fig, axes = plt.subplots(scenes, 4, figsize=(13, 3.3 * scenes), squeeze=False)
+    for r, (color, maps, grasp) in enumerate(rows):
+        panels = [color, maps["q_g"], maps.get("arc_map"), maps.get("compensation")]
+        for c, panel in enumerate(panels):
+            ax = axes[r, c]
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(columns[c], fontsize=9)
+            if panel is None:
+                ax.text(0.5, 0.5, f"{DISPLAY.get(chosen, chosen)} has none", ha="center", va="center")
+                continue
+            im = ax.imshow(panel, cmap=None if c == 0 else ("magma" if c == 1 else "coolwarm" if c == 3 else "viridis"))
+            if c:
+                fig.colorbar(im, ax=ax, fraction=0.046)
+            ax.plot(*grasp.pixel, "c+", ms=12, mew=2)
+    fig.suptitle(f"{DISPLAY.get(chosen, chosen)} on sample bins (paper Figs. 7-8); + the chosen grasp; "
+                 f"ARC-map and v_c for a {1000 * mass:.0f} g object", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def far_study(results: dict, path: Path, table_path: Path | None = None) -> Path:
+    """Where each method grasps stick-shaped objects (distance from the centre of mass) with
+    the box near (seen split) and far (far_position), and how many of those throws hit."""
+    from cgtl_lr.sim.objects import load_object_set
+
+    sticks = {o.name for o in load_object_set("seen") if "stick" in o.tags}
+    rows = []
+    for method, by_split in results.items():
+        if "far_position" not in by_split or "seen" not in by_split:
+            continue
+        row = {"method": DISPLAY.get(method, method)}
+        for label, split in (("near", "seen"), ("far", "far_position")):
+            per = by_split[split]["per_object"]
+            mine = {k: v for k, v in per.items() if k in sticks}
+            grasps = sum(v["grasps"] for v in mine.values())
+            offsets = [v["mean_grasp_offset_from_com"] * v["grasps"] for v in mine.values()
+                       if v["mean_grasp_offset_from_com"] is not None and not _nan(v["mean_grasp_offset_from_com"])]
+            row[f"{label}_stick_grasps"] = grasps
+            row[f"{label}_offset_cm"] = 100 * sum(offsets) / grasps if grasps and offsets else math.nan
+            row[f"{label}_tsr"] = (by_split[split]["tsr"]["mean"])
+        rows.append(row)
+    if not rows:
+        raise ValueError("far study: no method was evaluated on both the seen and the far_position split")
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(rows) + 2), 3.6))
+    x = np.arange(len(rows))
+    near = [r["near_offset_cm"] for r in rows]
+    far = [r["far_offset_cm"] for r in rows]
+    ax.bar(x - 0.2, np.nan_to_num(near), 0.4, label="box near (seen split)")
+    ax.bar(x + 0.2, np.nan_to_num(far), 0.4, label="box 30 cm farther")
+    ax.set_xticks(x, [r["method"] for r in rows], rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("grasp distance from the CoM [cm]")
+    ax.set_title(f"Stick-shaped objects ({', '.join(sorted(sticks))}): where each method grasps", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    if table_path is not None:
+        lines = ["| method | near: stick grasps | near: offset from CoM | far: stick grasps | "
+                 "far: offset from CoM | far: TSR |", "|---|---|---|---|---|---|"]
+        for r in rows:
+            lines.append(f"| {r['method']} | {r['near_stick_grasps']} | {_cm(r['near_offset_cm'])} | "
+                         f"{r['far_stick_grasps']} | {_cm(r['far_offset_cm'])} | "
+                         f"{'–' if r['far_tsr'] is None else f'{100 * r['far_tsr']:.1f}%'} |")
+        table_path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _nan(x) -> bool:
+    return isinstance(x, float) and math.isnan(x)
+
+
+def _cm(x) -> str:
+    return "–" if x is None or _nan(x) else f"{x:.1f} cm"

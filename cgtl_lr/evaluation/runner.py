@@ -1,0 +1,225 @@
+"""Evaluate a grasp-throw policy in the simulated cell: rounds of attempts on one split.
+
+A round is `attempts` attempts (paper: 3 rounds of 20). It starts from a freshly dropped bin;
+when the bin is empty the objects are dropped again ("we return them to the robot workspace"),
+so every round has the same number of attempts. Round r, refill j uses the seed derived from
+(--seed, r, j) and the policy is reset with the round's seed: the same seed gives the same
+attempts and the same metrics.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cgtl_lr.evaluation.metrics import Outcome, summarize
+from cgtl_lr.evaluation.splits import SPLITS, make_split
+from cgtl_lr.policies.factory import PolicyChoice
+from cgtl_lr.sim.config import SceneConfig
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class EvalSettings:
+    split: str = "seen"  # seen | unseen | new_position | far_position | custom
+    rounds: int = 3
+    attempts: int = 20  # per round
+    objects: str | None = None  # custom split: object-set name, directory, or spec files "a.yaml,b.yaml"
+    box_offset: list[float] | None = None  # custom split: [dx, dy] of the box [m]
+    box_yaw_deg: float | None = None  # custom split: the box's yaw [deg]
+    max_invalid: int = 20  # diverged attempts tolerated in a round before giving up
+
+    def validate(self) -> None:
+        if self.split not in SPLITS:
+            raise ValueError(f"eval.split: expected one of {list(SPLITS)}, got {self.split!r}")
+        for name in ("rounds", "attempts"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"eval.{name}: expected an integer >= 1, got {value!r}")
+
+
+EvalPolicyConfig = PolicyChoice
+
+
+@dataclass
+class EvalConfig:
+    policy: EvalPolicyConfig = field(default_factory=EvalPolicyConfig)
+    eval: EvalSettings = field(default_factory=EvalSettings)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    output_dir: str | None = None  # default: outputs/eval/<policy>_<split>
+    seed: int = 0
+    progress: bool = True
+
+    def resolved_output_dir(self) -> Path:
+        if self.output_dir:
+            return Path(self.output_dir)
+        name = Path(self.policy.path).name if self.policy.path else self.policy.type
+        return Path("outputs") / "eval" / f"{name}_{self.eval.split}"
+
+
+def round_seed(seed: int, round_index: int, refill: int) -> int:
+    return int(np.random.SeedSequence([seed, round_index, refill]).generate_state(1)[0])
+
+
+def outcome_of(step, round_index: int) -> Outcome:
+    grasp, throw = step.grasp, step.throw
+    name = ""
+    offset = math.nan
+    if grasp is not None and grasp.success:
+        name = grasp.truth.get("object_name", "")
+        raw = np.asarray(grasp.truth.get("grasp_offset_from_com", [math.nan] * 3), float)
+        offset = float(np.linalg.norm(raw[:2]))
+    return Outcome(
+        round=round_index, object=name, grasp_success=step.grasp_success,
+        thrown=throw is not None, throw_success=step.throw_success, valid=step.valid,
+        landing_error=float(throw.landing_error) if throw is not None else math.nan,
+        grasp_offset_from_com=offset,
+        speed=float(throw.executed_speed) if throw is not None else math.nan,
+        overspeed=bool(throw.overspeed) if throw is not None else False)
+
+
+def split_of(cfg: EvalConfig):
+    s = cfg.eval
+    return make_split(s.split, cfg.scene, objects=s.objects, box_offset=s.box_offset,
+                      box_yaw_deg=s.box_yaw_deg)
+
+
+def run_rounds(policy, cfg: EvalConfig, on_attempt=None) -> list[Outcome]:
+    """Every attempt of every round, in order."""
+    from cgtl_lr.sim.env import GraspThrowEnv
+    from cgtl_lr.sim.rollout import run_attempt
+
+    settings = cfg.eval
+    split = split_of(cfg)
+    env = GraspThrowEnv(split.scene, objects=split.objects, max_attempts=settings.attempts)
+    outcomes: list[Outcome] = []
+    try:
+        for r in range(settings.rounds):
+            policy.reset(round_seed(cfg.seed, r, 0))
+            refill, invalid, done_here = 0, 0, 0
+            obs, _ = env.reset(seed=round_seed(cfg.seed, r, refill))
+            while done_here < settings.attempts:
+                step = run_attempt(env, policy, obs)
+                outcome = outcome_of(step, r)
+                outcomes.append(outcome)
+                if step.valid:
+                    done_here += 1
+                else:
+                    invalid += 1
+                    if invalid > settings.max_invalid:
+                        raise RuntimeError(f"round {r}: more than eval.max_invalid="
+                                           f"{settings.max_invalid} attempts diverged")
+                if on_attempt is not None:
+                    on_attempt(outcome)
+                if step.terminated or step.truncated or not step.valid:
+                    refill += 1  # bin empty (or the physics diverged): drop the objects again
+                    obs, _ = env.reset(seed=round_seed(cfg.seed, r, refill))
+                else:
+                    obs = step.next_observation
+    finally:
+        env.close()
+    return outcomes
+
+
+def evaluate(cfg: EvalConfig) -> dict:
+    """Run the evaluation, write metrics.json, attempts.csv and a figure; return the metrics."""
+    from cgtl_lr.policies.factory import make_policy
+
+    cfg.eval.validate()
+    split = split_of(cfg)  # fails on a bad split before a policy is loaded
+    out = cfg.resolved_output_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    policy = make_policy(cfg.policy.type, cfg.policy.path, seed=cfg.seed, device=cfg.policy.device,
+                         rotations=cfg.scene.grasp.rotations)
+    bar = _bar(cfg.eval.rounds * cfg.eval.attempts, cfg.progress, split.name)
+    started = time.perf_counter()
+    outcomes = run_rounds(policy, cfg, on_attempt=bar)
+    bar.close()
+    metrics = summarize(outcomes)
+    metrics.update(
+        policy=cfg.policy.path or cfg.policy.type,
+        policy_type=getattr(getattr(policy, "config", None), "type", None) or getattr(policy, "name", cfg.policy.type),
+        seed=cfg.seed, rounds=cfg.eval.rounds, attempts_per_round=cfg.eval.attempts,
+        seconds=round(time.perf_counter() - started, 1), **split.describe())
+    (out / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=1))
+    with open(out / "attempts.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(outcomes[0].as_row()))
+        writer.writeheader()
+        writer.writerows(o.as_row() for o in outcomes)
+    try:
+        plot_per_object(metrics, out / "per_object.png")
+    except Exception as exc:  # a figure is a convenience; the metrics are already written
+        logger.warning("per-object figure not written: %s", exc)
+    return metrics
+
+
+class _bar:
+    """A tqdm bar over attempts showing the running GSR / TSR / CR."""
+
+    def __init__(self, total: int, enabled: bool, split: str):
+        from tqdm.auto import tqdm
+
+        self.tqdm = tqdm(total=total, desc=f"eval {split}", unit="attempt", disable=not enabled)
+        self.n = self.grasps = self.throws = self.hits = 0
+
+    def __call__(self, o: Outcome) -> None:
+        if not o.valid:
+            return
+        self.n += 1
+        self.grasps += o.grasp_success
+        self.throws += o.thrown
+        self.hits += o.throw_success
+        self.tqdm.update(1)
+        self.tqdm.set_postfix(gsr=f"{self.grasps / self.n:.0%}",
+                              tsr=f"{self.hits / self.throws:.0%}" if self.throws else "-",
+                              cr=f"{self.hits / self.n:.0%}")
+
+    def close(self) -> None:
+        self.tqdm.close()
+
+
+def plot_per_object(metrics: dict, path: Path) -> None:
+    """Bars of TSR per object, with the number of throws on each bar."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = metrics["per_object"]
+    names = list(rows)
+    tsr = [0.0 if math.isnan(rows[n]["tsr"]) else 100 * rows[n]["tsr"] for n in names]
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.6 * len(names) + 1.5), 3.2))
+    bars = ax.bar(range(len(names)), tsr, color="#4c72b0")
+    for bar, n in zip(bars, names):
+        ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height() + 1, str(rows[n]["throws"]),
+                ha="center", fontsize=7)
+    ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=7)
+    ax.set_ylim(0, 110)
+    ax.set_ylabel("TSR [%] (throws on the bars)")
+    g, t, c = (metrics[k]["mean"] for k in ("gsr", "tsr", "cr"))
+    ax.set_title(f"{metrics['policy_type']} on {metrics['split']}: GSR {100 * g:.0f}%  "
+                 f"TSR {100 * t:.0f}%  CR {100 * c:.0f}%", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _jsonable(obj):
+    """NaN -> None so metrics.json is strict JSON."""
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float) and math.isnan(obj):
+        return None
+    if isinstance(obj, (np.floating, np.integer)):
+        return _jsonable(obj.item())
+    return obj

@@ -1,0 +1,46 @@
+"""cgtl-bench-paper: the paper's Tables I-IV and Figs. 6-8 in simulation, in one command.
+
+    cgtl-bench-paper [--preset=reduced|full] [--methods='[cgtl,g_ltr,g_ipe]'] \\
+        [--splits='[seen,unseen,new_position]'] [--rounds=3] [--attempts=20] \\
+        [--output_dir=outputs/bench_paper] [--are_net_path=CKPT] [--seed=0]
+
+Stages already done (their results on disk) are skipped: rerun the command to resume.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+
+import draccus
+
+import cgtl_lr  # noqa: F401  (GL backend first)
+import cgtl_lr.policies.are_net  # noqa: F401  (registers the policy config types)
+import cgtl_lr.policies.cgtl  # noqa: F401
+from cgtl_lr.evaluation.bench_paper import BenchPaperConfig, run_bench
+from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.sim.objects import ObjectSpecError
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    cfg = draccus.parse(config_class=BenchPaperConfig, args=argv)
+    try:
+        summary = run_bench(cfg)
+    except (ValueError, FileNotFoundError, ObjectSpecError) as exc:
+        print(f"cgtl-bench-paper: {exc}", file=sys.stderr)
+        return 2
+    print(open(summary["tables"]).read())
+    print(json.dumps(summary["tsr_ordering"], indent=1))
+    print(f"tables, figures and per-method results are in {cfg.output_dir} "
+          f"({summary['seconds'] / 60:.0f} min)")
+    return 0
+
+
+def entry_point() -> None:
+    exit_now(main())
+
+
+if __name__ == "__main__":
+    entry_point()

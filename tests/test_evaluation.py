@@ -1,0 +1,196 @@
+"""Evaluation: the paper's rates on hand-made outcomes, every split end to end, custom objects."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from cgtl_lr.evaluation import Outcome, make_split, mean_std, rates, summarize
+from cgtl_lr.evaluation.runner import EvalConfig, EvalPolicyConfig, EvalSettings, evaluate
+from cgtl_lr.sim.config import SceneConfig
+
+
+def _o(r, grasp, thrown=False, hit=False, valid=True, name="", err=math.nan):
+    return Outcome(round=r, object=name if grasp else "", grasp_success=grasp, thrown=thrown,
+                   throw_success=hit, valid=valid, landing_error=err)
+
+
+HAND_MADE = [
+    # round 0: 4 counted attempts, 3 grasps, 3 throws, 2 hits; one diverged attempt ignored
+    _o(0, True, True, True, name="hex_nut", err=0.02),
+    _o(0, True, True, False, name="hex_nut", err=0.12),
+    _o(0, False),
+    _o(0, True, True, True, name="sponge", err=0.03),
+    _o(0, True, True, True, valid=False, name="sponge"),
+    # round 1: two missed grasps: no throw, so no TSR for this round
+    _o(1, False),
+    _o(1, False),
+]
+
+
+def test_rates_follow_the_papers_equations():
+    r0 = rates([o for o in HAND_MADE if o.round == 0])
+    assert (r0["attempts"], r0["grasps"], r0["throws"], r0["hits"], r0["invalid"]) == (4, 3, 3, 2, 1)
+    assert r0["gsr"] == pytest.approx(3 / 4)  # Eq. 16: M_g / N_g
+    assert r0["tsr"] == pytest.approx(2 / 3)  # Eq. 17: M_T / M_a
+    assert r0["cr"] == pytest.approx(2 / 4)  # Eq. 18: M_T / N_a
+    r1 = rates([o for o in HAND_MADE if o.round == 1])
+    assert r1["gsr"] == 0.0 and r1["cr"] == 0.0 and math.isnan(r1["tsr"])
+
+
+def test_summary_means_and_sample_spreads_over_rounds():
+    s = summarize(HAND_MADE)
+    assert s["gsr"]["mean"] == pytest.approx(0.375)
+    assert s["gsr"]["std"] == pytest.approx(math.sqrt(2) * 0.375)  # ddof=1 over (0.75, 0)
+    assert s["tsr"] == {"mean": pytest.approx(2 / 3), "std": 0.0}  # the round without throws is skipped
+    assert s["cr"]["mean"] == pytest.approx(0.25)
+    assert s["per_object"]["hex_nut"]["throws"] == 2 and s["per_object"]["hex_nut"]["tsr"] == 0.5
+    assert s["per_object"]["hex_nut"]["median_landing_error"] == pytest.approx(0.07)
+    assert s["per_object"]["sponge"]["throws"] == 1  # its diverged attempt is not counted
+    # The paper's spread convention: three rounds of 20 at 80, 85, 90 % read 85.0 % +- 5.0 %.
+    assert mean_std([0.80, 0.85, 0.90]) == {"mean": pytest.approx(0.85), "std": pytest.approx(0.05)}
+    assert math.isnan(mean_std([math.nan])["mean"])
+
+
+def test_splits_move_the_box_and_swap_objects(tmp_path):
+    assert make_split("seen").scene.box_offset == (0.0, 0.0)
+    assert make_split("new_position").scene.box_offset == (0.0, 0.10)
+    assert make_split("far_position").scene.box_offset == (0.0, 0.30)
+    unseen = {o.name for o in make_split("unseen").objects}
+    seen = {o.name for o in make_split("seen").objects}
+    assert unseen and seen and not unseen & seen
+    with pytest.raises(ValueError, match="eval.split: expected one of"):
+        make_split("nowhere")
+    with pytest.raises(ValueError, match="eval.objects"):
+        make_split("custom")
+    with pytest.raises(ValueError, match="only for --eval.split=custom"):
+        make_split("seen", objects="unseen")
+
+
+def _tiny(tmp_path, split, **settings):
+    return EvalConfig(policy=EvalPolicyConfig(type="heuristic"),
+                      eval=EvalSettings(split=split, rounds=2, attempts=3, **settings),
+                      scene=SceneConfig(num_objects=3), output_dir=str(tmp_path / split),
+                      seed=0, progress=False)
+
+
+@pytest.mark.parametrize("split", ["seen", "unseen", "new_position", "far_position"])
+def test_heuristic_evaluation_writes_valid_metrics(tmp_path, split):
+    metrics = evaluate(_tiny(tmp_path, split))
+    written = json.loads((tmp_path / split / "metrics.json").read_text())
+    for name in ("gsr", "tsr", "cr"):
+        assert set(written[name]) == {"mean", "std"}
+    assert [r["attempts"] for r in written["per_round"]] == [3, 3]
+    totals = written["totals"]
+    assert totals["attempts"] == 6 and 0 <= totals["hits"] <= totals["throws"] <= totals["grasps"] <= 6
+    assert written["gsr"]["mean"] == pytest.approx(
+        sum(r["grasps"] / 3 for r in written["per_round"]) / 2)
+    pool = set(written["objects"])
+    assert set(written["per_object"]) <= pool
+    expected_y = 0.70 + {"new_position": 0.10, "far_position": 0.30}.get(split, 0.0)
+    assert written["box_center"][1] == pytest.approx(expected_y)
+    lines = (tmp_path / split / "attempts.csv").read_text().strip().splitlines()
+    assert len(lines) - 1 >= 6  # a header and one row an attempt (diverged ones too)
+    assert (tmp_path / split / "per_object.png").stat().st_size > 1000
+    assert metrics["split"] == split
+
+
+def test_same_seed_same_metrics(tmp_path):
+    a = evaluate(_tiny(tmp_path / "a", "seen"))
+    b = evaluate(_tiny(tmp_path / "b", "seen"))
+    assert a["per_round"] == b["per_round"] and a["per_object"].keys() == b["per_object"].keys()
+
+
+def test_custom_split_loads_a_users_object_spec(tmp_path):
+    spec = tmp_path / "my_part.yaml"
+    spec.write_text(
+        "name: my_part\nfamily: metal\ndescription: a user's steel cube, 30 mm\n"
+        "parts:\n- shape: box\n  size: [0.03, 0.03, 0.03]\n  density: 7800\n"
+        "friction: 0.5\naero: {k_linear: 0.02, k_quadratic: 0.002}\n")
+    cfg = _tiny(tmp_path, "custom", objects=str(spec), box_offset=[0.05, 0.02])
+    metrics = evaluate(cfg)
+    assert metrics["objects"] == ["my_part"]
+    assert metrics["box_center"] == pytest.approx([0.05, 0.72])
+    assert set(metrics["per_object"]) <= {"my_part"}
+    assert metrics["totals"]["grasps"] >= 1  # a lone cube in the bin: the heuristic picks it
+    assert set(metrics["per_object"]) == {"my_part"}
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nparts: []\n")
+    with pytest.raises(Exception, match="bad.yaml"):
+        evaluate(_tiny(tmp_path, "custom", objects=str(bad)))
+
+
+def test_eval_command_on_the_heuristic(tmp_path, capsys):
+    from cgtl_lr.scripts.evaluate import main
+
+    out = tmp_path / "cli"
+    code = main(["--policy.type=heuristic", "--eval.split=unseen", "--eval.rounds=1",
+                 "--eval.attempts=2", "--scene.num_objects=2", f"--output_dir={out}", "--seed=1",
+                 "--progress=false"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "GSR" in printed and "TSR" in printed and "CR" in printed
+    assert json.loads((out / "metrics.json").read_text())["split"] == "unseen"
+    assert main(["--policy.type=heuristic", "--eval.split=moon", f"--output_dir={out}"]) == 2
+    assert "eval.split: expected one of" in capsys.readouterr().err
+
+
+def _fixed(gsr, tsr, cr, std=0.05):
+    return {"gsr": {"mean": gsr, "std": std}, "tsr": {"mean": tsr, "std": std},
+            "cr": {"mean": cr, "std": std}}
+
+
+def test_bench_tables_in_the_papers_layout(tmp_path):
+    from cgtl_lr.evaluation.tables import tsr_ordering, write_tables
+
+    results = {
+        "cgtl": {"seen": _fixed(0.85, 0.90, 0.765), "unseen": _fixed(0.8, 0.85, 0.68)},
+        "cgtl_minus": {"seen": _fixed(0.85, 0.80, 0.68)},
+        "g_ltr": {"seen": _fixed(0.85, 0.70, 0.595)},
+        "g_ipe": {"seen": _fixed(0.85, 0.62, 0.527, std=0.1)},
+        "cgtl_2": {"seen": _fixed(0.8, 0.75, 0.6)},
+        "heuristic": {"seen": _fixed(0.68, 0.29, 0.2)},
+    }
+    md = write_tables(results, tmp_path, header="fixture").read_text()
+    assert "### Table I" in md and "### Table IV" in md
+    seen_rows = [l for l in md.split("### Table II")[0].splitlines() if l.startswith("| CGTL |")]
+    assert seen_rows == ["| CGTL | 85.0 ± 5.0% | 90.0 ± 5.0% | 76.5 ± 5.0% | 85.0 ± 8.7% | 84.3 ± 4.7% | 71.7 ± 5.8% |"]
+    assert "| RPGT | – | – | – | 85.0 ± 5.0% | 80.4 ± 4.6% | 68.3 ± 7.6% |" in md  # not run: paper only
+    assert "| CGTL(2) | ✓ |  |  | 80.0 ± 5.0% | 75.0 ± 5.0% | 60.0 ± 5.0% | 78.3% | 76.6% | 60.0% |" in md
+    assert "heuristic (no training)" in md
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "table_seen.csv")))
+    cgtl = next(r for r in rows if r["method"] == "CGTL")
+    assert float(cgtl["tsr_mean"]) == 90.0 and float(cgtl["paper_tsr_mean"]) == 84.3
+    ordering = tsr_ordering(results, "seen")
+    # 90 > 80 > 70 by more than 5 points; 70 vs 62 is less than G-IPE's 10-point spread.
+    assert [p["holds"] for p in ordering["pairs"]] == [True, True, False] and ordering["holds"] is False
+    assert tsr_ordering(results, "unseen")["holds"] is None  # not every method evaluated there
+
+
+def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
+    """Every stage of cgtl-bench-paper on one method and a budget of a few updates."""
+    from cgtl_lr.evaluation.bench_paper import BenchPaperConfig, run_bench
+
+    root, _ = tiny_dataset
+    cfg = BenchPaperConfig(methods=["g_ipe"], splits=["seen"], rounds=1, attempts=2,
+                           output_dir=str(tmp_path / "bench"), dataset_repo_id="local/tiny",
+                           dataset_root=str(root), offline_steps=2, online_attempts=2,
+                           are_net_steps=1, progress=False)
+    summary = run_bench(cfg)
+    out = tmp_path / "bench"
+    assert set(summary["results"]) == {"heuristic", "g_ipe"}
+    assert set(summary["results"]["g_ipe"]) == {"seen", "far_position"}  # the far study adds one
+    for split in ("seen", "far_position"):
+        written = json.loads((out / "methods" / "g_ipe" / f"eval_{split}" / "metrics.json").read_text())
+        assert written["totals"]["attempts"] == 2 and written["policy_type"] == "g_ipe"
+    md = (out / "tables.md").read_text()
+    assert "| G-IPE |" in md and "| CGTL | – | – | – |" in md
+    for name in ("fig6_training_curves.png", "fig7_maps.png", "far_study.png"):
+        assert (out / name).stat().st_size > 5000, name
+    assert (out / "far_study.md").read_text().count("\n") == 4  # header, rule, heuristic, G-IPE
+    again = run_bench(cfg)  # everything on disk: nothing is trained or evaluated again
+    assert again["results"] == summary["results"] and again["seconds"] < summary["seconds"]

@@ -75,7 +75,7 @@ def bench_decision(policy, repeats: int, rng) -> dict:
     obs = observations[0]
     color = torch.from_numpy(obs["color"]).permute(2, 0, 1)[None].float().to(device) / 255
     depth = torch.from_numpy(obs["depth"][..., 0])[None, None].to(device)
-    target = torch.tensor([obs["target"][:2]], dtype=torch.float32, device=device)
+    target = torch.tensor(np.asarray(obs["target"][:2], np.float32)[None], device=device)
     mass = torch.tensor([0.05], device=device)
     with torch.inference_mode():
         parts["G-Net"] = timed(lambda: policy.gnet(color, depth, target), repeats)

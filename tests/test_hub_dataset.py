@@ -94,3 +94,26 @@ def test_show_draws_an_attempt(tiny_dataset, tmp_path, capsys):
     image = Image.open(out)
     assert image.size[0] > 800 and image.size[1] > 500
     assert len(set(image.convert("L").getdata())) > 50  # a picture, not a blank canvas
+
+
+def test_a_trained_policy_goes_to_the_hub_and_back(hub, tmp_path):
+    """Every method is a lerobot PreTrainedPolicy: push_to_hub, then from_pretrained by repo id."""
+    import numpy as np
+    import torch
+
+    from cgtl_lr.policies.cgtl import METHOD_CONFIGS, POLICY_CLASSES
+
+    torch.manual_seed(0)
+    cfg = METHOD_CONFIGS["cgtl"](encoder_resolution=64, are_encoder_resolution=64, fusion_channels=32)
+    policy = POLICY_CLASSES["cgtl"](cfg).eval()
+    policy.push_to_hub("you/cgtl-policy", private=True)
+    pulled = POLICY_CLASSES["cgtl"].from_pretrained("you/cgtl-policy", cache_dir=tmp_path / "cache").eval()
+    for (name, a), b in zip(policy.state_dict().items(), pulled.state_dict().values()):
+        assert torch.equal(a, b), name
+    rng = np.random.default_rng(0)
+    depth = np.zeros((224, 224, 1), np.float32)
+    depth[90:130, 80:140] = 0.03
+    obs = {"color": rng.integers(0, 256, (224, 224, 3), dtype=np.uint8), "depth": depth,
+           "target": np.array([0.05, 0.65, -0.3]), "mass": np.array([0.05])}
+    a, b = policy.choose_grasp(obs), pulled.choose_grasp(obs)
+    assert (a.pixel, a.rotation) == (b.pixel, b.rotation)

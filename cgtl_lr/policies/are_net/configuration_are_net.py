@@ -6,15 +6,14 @@ from dataclasses import dataclass, field
 
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
-from lerobot.optim.optimizers import AdamConfig
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.policies.schedulers import ExponentialDecaySchedulerConfig
+from cgtl_lr.policies.config_common import SingleStepAdamPolicy
 
 
 @PreTrainedConfig.register_subclass("are_net")
 @dataclass
-class AreNetConfig(PreTrainedConfig):
+class AreNetConfig(SingleStepAdamPolicy, PreTrainedConfig):
     """ARE-Net: colour + depth encoders to 7 x 7, the mass tiled to 7 x 7, a fusion module and
     a decoder to an ARC-map, one air-resistance coefficient k per heightmap pixel."""
 
@@ -53,24 +52,6 @@ class AreNetConfig(PreTrainedConfig):
             self.output_features = {"arc_map": PolicyFeature(type=FeatureType.ACTION,
                                                              shape=(1, self.image_size, self.image_size))}
 
-    @property
-    def observation_delta_indices(self) -> None:
-        return None
-
-    @property
-    def action_delta_indices(self) -> None:
-        return None
-
-    @property
-    def reward_delta_indices(self) -> None:
-        return None
-
-    def get_optimizer_preset(self) -> AdamConfig:
-        return AdamConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay,
-                          grad_clip_norm=self.grad_clip_norm)
-
-    def get_scheduler_preset(self) -> ExponentialDecaySchedulerConfig:
-        return ExponentialDecaySchedulerConfig(gamma=self.lr_decay)
 
     def validate_features(self) -> None:
         for key in (S.COLOR, S.DEPTH, S.MASS):

@@ -13,17 +13,16 @@ from dataclasses import dataclass, field
 
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
-from lerobot.optim.optimizers import AdamConfig
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.policies.schedulers import ExponentialDecaySchedulerConfig
+from cgtl_lr.policies.config_common import SingleStepAdamPolicy
 
 REFERENCES = ("ltr", "ipe", "none")
 
 
 @PreTrainedConfig.register_subclass("cgtl")
 @dataclass
-class CGTLConfig(PreTrainedConfig):
+class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     """CGTL: G-Net grasps; LTR and MTC-Net throw; the throw's performance is in r_g and
     Q_g is in MTC-Net's input (paper Fig. 2)."""
 
@@ -96,23 +95,6 @@ class CGTLConfig(PreTrainedConfig):
             lo, hi = -self.compensation_range, self.compensation_range
         return [lo + (hi - lo) * i / (n - 1) for i in range(n)]
 
-    @property
-    def observation_delta_indices(self) -> None:
-        return None
-
-    @property
-    def action_delta_indices(self) -> None:
-        return None
-
-    @property
-    def reward_delta_indices(self) -> None:
-        return None
-
-    def get_optimizer_preset(self) -> AdamConfig:
-        return AdamConfig(lr=self.optimizer_lr, grad_clip_norm=self.grad_clip_norm)
-
-    def get_scheduler_preset(self) -> ExponentialDecaySchedulerConfig:
-        return ExponentialDecaySchedulerConfig(gamma=self.lr_decay)
 
     def validate_features(self) -> None:
         for key in (S.COLOR, S.DEPTH, S.TARGET):

@@ -25,6 +25,7 @@ algorithm:
   gamma_grasp: 0.5                   # the paper's 1.0 bootstraps a whole bin session; see policies/README.md
   gamma_throw: 0.0                   # one decision per throw
   loss: huber                        # or mse (Eq. 13)
+  cql_alpha: 0.5                     # conservative term on unexecuted actions (0: plain Double DQN); policies/README.md
   target_update_period: 50
   batch_size: 8
   epsilon_start: 0.3

@@ -12,7 +12,7 @@ import torch
 from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performance
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef
 from cgtl_lr.learning.cgtl_training import CGTLTrainConfig, OnlineConfig, compensation_index, train_cgtl
-from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig, double_dqn_target
+from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig, conservative_gap, double_dqn_target
 from cgtl_lr.learning.replay import AttemptStore, TransitionBuffer
 from cgtl_lr.policies.cgtl import METHOD_CONFIGS, POLICY_CLASSES
 from cgtl_lr.sim.config import SceneConfig
@@ -57,11 +57,36 @@ def test_grasp_loss_uses_the_target_network_for_values():
     buf.add(0, (3, 100, 100), 0.0, 1, False)
     batch = buf.batch(np.array([0]))
     with torch.no_grad():
-        for p in algo.target_gnet.decoder[-2].parameters():  # the target's last layer: a constant 7
+        for p in algo.target_gnet.decoder.head.parameters():  # the target's last layer: a constant 7
             p.zero_()
-        algo.target_gnet.decoder[-2].bias.fill_(7.0)
+        algo.target_gnet.decoder.head.bias.fill_(7.0)
     _, info = algo.grasp_loss(batch)
     assert info["grasp_y"] == pytest.approx(7.0)  # r = 0, gamma = 1, Q_target(s', .) = 7
+
+
+def test_conservative_gap_is_logsumexp_over_allowed_actions_minus_the_data_action():
+    q_all = torch.tensor([[0.0, 0.0, float("-inf")], [1.0, float("-inf"), float("-inf")]])
+    gap = conservative_gap(q_all, torch.tensor([0.0, 1.0]))
+    assert float(gap) == pytest.approx(np.log(2.0) / 2)  # row 1: log 2 - 0; row 2: 1 - 1
+
+
+def test_cql_term_adds_alpha_times_the_gap_to_both_losses():
+    policy = small_policy("cgtl")
+    store = AttemptStore(2)
+    obs = observation()
+    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+    buf = TransitionBuffer(store, 2)
+    buf.add(0, (3, 100, 100), 1.0, 1, False)
+    batch = buf.batch(np.array([0]))
+    plain = DoubleDQN(policy, DoubleDQNConfig(batch_size=1))
+    conservative = DoubleDQN(policy, DoubleDQNConfig(batch_size=1, cql_alpha=0.5))
+    conservative.target_gnet.load_state_dict(plain.target_gnet.state_dict())
+    for name in ("grasp", "throw"):
+        base, _ = getattr(plain, f"{name}_loss")(batch)
+        loss, info = getattr(conservative, f"{name}_loss")(batch)
+        assert info[f"{name}_cql_gap"] > 0  # the data action is one of many allowed ones
+        assert float(loss) == pytest.approx(float(base) + 0.5 * info[f"{name}_cql_gap"], rel=1e-5)
 
 
 def test_epsilon_schedule_is_linear_then_flat():
@@ -181,7 +206,7 @@ def test_offline_training_ranks_successful_grasps_above_failed_ones(mixed_datase
     cfg = CGTLTrainConfig(dataset=DatasetRef("local/mixed", str(mixed_dataset)), output_dir=str(tmp_path / "g"),
                           algorithm=DoubleDQNConfig(batch_size=4, target_update_period=25),
                           offline_steps=240, online=OnlineConfig(attempts=0), checkpoint_every=1000,
-                          log_every=20, progress=False)
+                          log_every=1, progress=False)
     policy_cfg = METHOD_CONFIGS["g_ipe"](**SMALL, lr_decay=1.0)
     result = train_cgtl(cfg, policy_cfg)
     policy = POLICY_CLASSES["g_ipe"].from_pretrained(result["checkpoint"])
@@ -200,7 +225,8 @@ def test_offline_training_ranks_successful_grasps_above_failed_ones(mixed_datase
     pairs = (q_ok[:, None] > q_fail[None, :]).float().mean()  # AUC of successes over failures
     assert float(pairs) >= 0.9, (q_ok, q_fail)
     log = np.genfromtxt(tmp_path / "g" / "train_log.csv", delimiter=",", names=True, dtype=None, encoding=None)
-    assert log["grasp_loss"][-1] < log["grasp_loss"][0]
+    # single batches of 4 are noisy: compare the first ten updates with the last forty
+    assert log["grasp_loss"][-40:].mean() < 0.5 * log["grasp_loss"][:10].mean()
 
 
 def _tiny_run(root, out, **kw) -> CGTLTrainConfig:

@@ -36,9 +36,10 @@ logger = logging.getLogger(__name__)
 ALL_METHODS = TABLE_I_III_METHODS + [m for m in ABLATION_METHODS if m not in TABLE_I_III_METHODS]
 
 PRESETS = {
-    # 2-core CPU, under 2 hours: the cell's default ResNet-18 at 224 px, a short schedule.
-    "reduced": {"recording": "sim_seen", "are_net_steps": 300, "offline_steps": 100,
-                "online_attempts": 40, "backbone": "resnet18", "device": "cpu"},
+    # 2-core CPU, under 2 hours: the cell's default ResNet-18 at 224 px, a short schedule
+    # (about 10 min a method with the CQL term and the depth shortcut; README).
+    "reduced": {"recording": "sim_seen", "are_net_steps": 300, "offline_steps": 300,
+                "online_attempts": 100, "backbone": "resnet18", "device": "cpu"},
     # The paper's budget (III-D): >= 1,000 ARE-Net samples, 2,000 training attempts, ResNet-50.
     "full": {"recording": "sim_seen_full", "are_net_steps": 3000, "offline_steps": 2000,
              "online_attempts": 2000, "backbone": "resnet50", "device": "cuda"},

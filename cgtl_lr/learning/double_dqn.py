@@ -8,6 +8,14 @@ The online network picks the next action, the target network values it (van Hass
 targets are copied from the online networks every `target_update_period` updates. The loss is
 the MSE of Eq. 13 or a Huber loss; Adam at 1e-3 with exponential decay and clipping (III-D).
 
+Optional conservative term (`cql_alpha` > 0; 0, the default, is the paper's plain Double DQN):
+    loss += cql_alpha * (logsumexp_a Q(s, a) - Q(s, a_data))      (CQL(H), Kumar et al. 2020)
+over the allowed grasps (18 rotations x the bin's object pixels) or the K compensations at the
+grasp pixel. Only the executed action of a recorded attempt gets a TD target; the argmax over
+~10^5 others then picks whichever the network happens to overrate. The term pushes those down,
+so a greedy policy trained on a few hundred recorded attempts stays near what was tried and
+worked, and online exploration corrects the rest.
+
 lerobot's RL building blocks: the config is a registered `RLAlgorithmConfig`, the algorithm an
 `RLAlgorithm`, and batches arrive in lerobot's `BatchTransition` layout (our compact replay
 buffers, mixed by lerobot's `OnlineOfflineMixer`).
@@ -41,6 +49,7 @@ class DoubleDQNConfig(RLAlgorithmConfig):
     epsilon_start: float = 0.3
     epsilon_end: float = 0.05
     epsilon_decay_attempts: int = 200
+    cql_alpha: float = 0.0  # weight of the conservative term (0: the paper's Double DQN)
 
     @classmethod
     def from_policy_config(cls, policy_cfg) -> "DoubleDQNConfig":
@@ -77,6 +86,11 @@ def _pick(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     """Q(s, a) from maps q (B, A, H, W) at actions (B, 3) = (channel, v, u)."""
     b = torch.arange(q.shape[0], device=q.device)
     return q[b, action[:, 0], action[:, 1], action[:, 2]]
+
+
+def conservative_gap(q_all: torch.Tensor, q_sa: torch.Tensor) -> torch.Tensor:
+    """mean over the batch of logsumexp_a Q(s, a) - Q(s, a_data); q_all (B, A), -inf where not allowed."""
+    return (torch.logsumexp(q_all, dim=1) - q_sa).mean()
 
 
 class DoubleDQN(RLAlgorithm):
@@ -119,7 +133,13 @@ class DoubleDQN(RLAlgorithm):
             y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_grasp,
                                   q_online_next, q_target_next.flatten(1))
         loss = td_loss(q_sa, y, self.config)
-        return loss, {"grasp_loss": loss.item(), "grasp_q": q_sa.detach().mean().item(), "grasp_y": y.mean().item()}
+        info = {"grasp_loss": loss.item(), "grasp_q": q_sa.detach().mean().item(), "grasp_y": y.mean().item()}
+        if self.config.cql_alpha > 0:
+            allowed = policy.grasp_mask(s[S.DEPTH]).expand(-1, q.shape[1], -1, -1)
+            gap = conservative_gap(q.masked_fill(~allowed, float("-inf")).flatten(1), q_sa)
+            loss = loss + self.config.cql_alpha * gap
+            info["grasp_cql_gap"] = gap.item()
+        return loss, info
 
     # ---------------------------------------------------------------- the throw agent
     def throw_q(self, mtc, state: dict) -> torch.Tensor:
@@ -133,7 +153,9 @@ class DoubleDQN(RLAlgorithm):
                    g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u)
 
     def throw_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
-        q_sa = _pick(self.throw_q(self.policy.mtc, batch["state"]), batch["action"])
+        q_t = self.throw_q(self.policy.mtc, batch["state"])
+        a = batch["action"]
+        q_sa = _pick(q_t, a)
         with torch.no_grad():
             y = batch["reward"].clone()
             if self.config.gamma_throw > 0:  # a throw agent that looks past its own throw
@@ -147,7 +169,12 @@ class DoubleDQN(RLAlgorithm):
                 y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_throw,
                                       pix(online), pix(target))
         loss = td_loss(q_sa, y, self.config)
-        return loss, {"throw_loss": loss.item(), "throw_q": q_sa.detach().mean().item()}
+        info = {"throw_loss": loss.item(), "throw_q": q_sa.detach().mean().item()}
+        if self.config.cql_alpha > 0:  # over the K compensations at the grasp pixel
+            gap = conservative_gap(q_t[torch.arange(len(a)), :, a[:, 1], a[:, 2]], q_sa)
+            loss = loss + self.config.cql_alpha * gap
+            info["throw_cql_gap"] = gap.item()
+        return loss, info
 
     # ---------------------------------------------------------------- one training step
     def _step(self, name: str, loss: torch.Tensor, params) -> float:

@@ -33,6 +33,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     image_size: int = 224  # heightmap size; Q_g and Q_t come out at this resolution
     rotations: int = 18  # channels of Q_g, phi_i = i * 180 / rotations degrees
     fusion_channels: int = 128
+    # The depth heightmap joins G-Net's decoder at its 4x grid (not in the paper: a random-init
+    # encoder on a CPU budget does not learn where the objects are; policies/README.md).
+    decoder_depth_shortcut: bool = True
 
     # --- the throw agent ------------------------------------------------------------------
     reference: str = "ltr"  # v_r from: ltr (ARE-Net + PE-AD) | ipe (ideal projectile) | none

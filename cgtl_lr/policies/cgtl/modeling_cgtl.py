@@ -2,7 +2,7 @@
 
 G-Net (grasp agent):
     RGB-D --shared image encoder--> G_u (7 x 7)     p = (p_x, p_y) --FC 49--> G_p (7 x 7)
-    [G_u, G_p] --fusion convs--> --2 deconvs + upsample--> Q_g: 18 rotations x 224 x 224
+    [G_u, G_p] --fusion convs--> --2 (upsample, conv) [+ depth shortcut] + upsample--> Q_g: 18 rotations x 224 x 224
     g = argmax over rotation and pixel (one forward pass; no rotated copies of the input)
 
 MTC-Net (throw agent), a Q-network over discrete compensation velocities:
@@ -39,17 +39,50 @@ class PositionEncoder(nn.Module):
         return torch.relu(self.fc(target_xy)).view(-1, 1, self.h, self.w)
 
 
-def _decoder(in_channels: int, out_channels: int, size: int) -> nn.Module:
-    """Two transposed convolutions (x4) and an upsample to `size` (paper: G-Net's decoder).
+class AffordanceDecoder(nn.Module):
+    """Features -> a per-pixel, per-channel map of `size` x `size` (the Q_g / Q_t decoder).
 
-    The 1x1 output convolution runs before the bilinear upsample: both are linear per pixel
-    and per channel, so the order changes nothing but the cost (18 channels at 224 x 224
-    instead of 32)."""
-    return nn.Sequential(
-        nn.ConvTranspose2d(in_channels, 64, kernel_size=4, stride=2, padding=1), nn.ReLU(inplace=True),
-        nn.ConvTranspose2d(64, 32, kernel_size=4, stride=2, padding=1), nn.ReLU(inplace=True),
-        nn.Conv2d(32, out_channels, kernel_size=1),
-        nn.Upsample(size=(size, size), mode="bilinear", align_corners=False))
+    Two x2 upsamplings, each followed by a 3 x 3 convolution (paper: G-Net's decoder up-scales
+    twice with learned layers, then interpolates to the input size). Bilinear upsampling and a
+    convolution rather than stride-2 transposed convolutions: with those, every feature cell
+    stamped the same learned kernel onto Q_g, and after a short training Q_g was that lattice,
+    the same in every scene.
+
+    `depth_shortcut` (G-Net, `decoder_depth_shortcut`): the depth heightmap, max-pooled to the
+    decoder's 4x grid, joins the decoder there, followed by two 5 x 5 convolutions (they see
+    +-4 cells, about the open fingers' +-4.7 cm). A randomly initialised stride-32 encoder
+    learns where objects are only slowly; this gives the grasp Q local geometry (is there an
+    object here, is there room for the fingers at this angle) from the first updates. The
+    paper's decoder sees G_u and G_p only; see policies/README.md.
+
+    The 1 x 1 output convolution runs before the final bilinear upsample: both are linear per
+    pixel and per channel, so the order changes nothing but the cost."""
+
+    def __init__(self, in_channels: int, out_channels: int, size: int, depth_shortcut: bool = False,
+                 depth_scale: float = 0.1):
+        super().__init__()
+        self.up = nn.Sequential(
+            nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False),
+            nn.Conv2d(in_channels, 64, kernel_size=3, padding=1), nn.ReLU(inplace=True),
+            nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False),
+            nn.Conv2d(64, 32, kernel_size=3, padding=1), nn.ReLU(inplace=True))
+        self.depth_shortcut = depth_shortcut
+        self.depth_scale = depth_scale
+        if depth_shortcut:
+            self.local = nn.Sequential(
+                nn.Conv2d(32 + 1, 32, kernel_size=5, padding=2), nn.ReLU(inplace=True),
+                nn.Conv2d(32, 32, kernel_size=5, padding=2), nn.ReLU(inplace=True))
+        self.head = nn.Conv2d(32, out_channels, kernel_size=1)
+        self.size = size
+
+    def forward(self, features: Tensor, depth: Tensor | None = None) -> Tensor:
+        x = self.up(features)
+        if self.depth_shortcut:
+            if depth is None:
+                raise ValueError("depth: this decoder has a depth shortcut and needs the heightmap")
+            d = F.adaptive_max_pool2d(depth / self.depth_scale, x.shape[-2:])
+            x = self.local(torch.cat([x, d.to(x.dtype)], dim=1))
+        return F.interpolate(self.head(x), size=(self.size, self.size), mode="bilinear", align_corners=False)
 
 
 class GNet(nn.Module):
@@ -63,7 +96,8 @@ class GNet(nn.Module):
         self.fusion = nn.Sequential(
             nn.Conv2d(self.image_encoder.out_channels + 1, 2 * c, kernel_size=1), nn.ReLU(inplace=True),
             nn.Conv2d(2 * c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
-        self.decoder = _decoder(c, cfg.rotations, cfg.image_size)
+        self.decoder = AffordanceDecoder(c, cfg.rotations, cfg.image_size,
+                                         depth_shortcut=cfg.decoder_depth_shortcut)
 
     def encode(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
         """The shared features G_u and G_p (MTC-Net reuses them)."""
@@ -71,7 +105,7 @@ class GNet(nn.Module):
 
     def forward(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         g_u, g_p = self.encode(color, depth, target_xy)
-        q_g = self.decoder(self.fusion(torch.cat([g_u, g_p], dim=1)))
+        q_g = self.decoder(self.fusion(torch.cat([g_u, g_p], dim=1)), depth)
         return q_g, g_u, g_p
 
 
@@ -105,7 +139,7 @@ class MTCNet(nn.Module):
         self.fusion2 = nn.Sequential(
             nn.Conv2d(c + tiled, c, kernel_size=3, padding=1), nn.ReLU(inplace=True),
             nn.Conv2d(c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
-        self.decoder = _decoder(c, cfg.compensation_bins, cfg.image_size)
+        self.decoder = AffordanceDecoder(c, cfg.compensation_bins, cfg.image_size)
 
     def forward(self, *, color: Tensor, depth: Tensor, target_xy: Tensor, mass: Tensor,
                 g_u: Tensor | None, g_p: Tensor | None, q_g: Tensor | None,

@@ -46,16 +46,22 @@ def test_double_dqn_target_online_picks_target_values():
     assert y.tolist() == pytest.approx([1.0 + 0.5 * 20.0, 0.5, 0.5 * 7.0])
 
 
+def one_transition_batch(reward: float) -> dict:
+    """A batch of one grasp transition (rotation 3 at pixel (100, 100)) from one observation to
+    the next, same scene; not terminal."""
+    store = AttemptStore(2)
+    obs = observation()
+    for _ in range(2):
+        store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+    buf = TransitionBuffer(store, 2)
+    buf.add(0, (3, 100, 100), reward, 1, False)
+    return buf.batch(np.array([0]))
+
+
 def test_grasp_loss_uses_the_target_network_for_values():
     policy = small_policy("g_ipe")
     algo = DoubleDQN(policy, DoubleDQNConfig(gamma_grasp=1.0, batch_size=2))
-    store = AttemptStore(2)
-    obs = observation()
-    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
-    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
-    buf = TransitionBuffer(store, 2)
-    buf.add(0, (3, 100, 100), 0.0, 1, False)
-    batch = buf.batch(np.array([0]))
+    batch = one_transition_batch(reward=0.0)
     with torch.no_grad():
         for p in algo.target_gnet.decoder.head.parameters():  # the target's last layer: a constant 7
             p.zero_()
@@ -72,13 +78,7 @@ def test_conservative_gap_is_logsumexp_over_allowed_actions_minus_the_data_actio
 
 def test_cql_term_adds_alpha_times_the_gap_to_both_losses():
     policy = small_policy("cgtl")
-    store = AttemptStore(2)
-    obs = observation()
-    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
-    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
-    buf = TransitionBuffer(store, 2)
-    buf.add(0, (3, 100, 100), 1.0, 1, False)
-    batch = buf.batch(np.array([0]))
+    batch = one_transition_batch(reward=1.0)
     plain = DoubleDQN(policy, DoubleDQNConfig(batch_size=1))
     conservative = DoubleDQN(policy, DoubleDQNConfig(batch_size=1, cql_alpha=0.5))
     conservative.target_gnet.load_state_dict(plain.target_gnet.state_dict())

@@ -1,0 +1,39 @@
+"""Same seed, same data: today's code reproduces the seed-0 reference recorded before the
+attempt loop was restructured (tests/data/reference_seed0.json, from tests/reference_run.py)."""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from reference_run import reference
+
+REFERENCE = Path(__file__).parent / "data" / "reference_seed0.json"
+
+
+def _close(a, b, path: str) -> None:
+    if isinstance(a, dict):
+        assert set(a) == set(b), f"{path}: keys {sorted(set(a) ^ set(b))} differ"
+        for k in a:
+            _close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), f"{path}: {len(a)} entries, expected {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b)):
+            _close(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and isinstance(b, float):
+        assert math.isclose(a, b, rel_tol=1e-5, abs_tol=1e-6), f"{path}: {a} != {b}"
+    else:
+        assert a == b, f"{path}: {a!r} != {b!r}"
+
+
+@pytest.mark.slow
+def test_seed0_recording_and_evaluation_match_the_reference():
+    expected = json.loads(REFERENCE.read_text())
+    got = json.loads(json.dumps(reference(), sort_keys=True))
+    _close(got["recording"], expected["recording"], "recording")
+    # attempts.csv rows: compare the numbers, not their decimal text
+    rows = lambda r: [[float(x) if x.replace(".", "").replace("-", "").replace("e", "").isdigit()  # noqa: E731
+                       else x for x in line.split(",")] for line in r]
+    _close(rows(got["evaluation"]["attempts_csv"]), rows(expected["evaluation"]["attempts_csv"]), "attempts.csv")
+    _close(got["evaluation"]["metrics"], expected["evaluation"]["metrics"], "metrics.json")

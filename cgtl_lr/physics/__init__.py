@@ -1,6 +1,7 @@
 """Physics models for throwing: the projectile equation with linear air drag (PE-AD)."""
 
 from .pead import (
+    GRAVITY,
     NoSolution,
     drag_coefficient,
     drag_coefficient_with_reason,
@@ -12,6 +13,7 @@ from .pead import (
 )
 
 __all__ = [
+    "GRAVITY",
     "NoSolution",
     "drag_coefficient",
     "drag_coefficient_with_reason",

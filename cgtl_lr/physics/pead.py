@@ -79,6 +79,7 @@ import numpy as np
 import scipy.optimize
 
 __all__ = [
+    "GRAVITY",
     "NoSolution",
     "trajectory",
     "release_speed",
@@ -89,8 +90,8 @@ __all__ = [
     "landing_distance",
 ]
 
-#: Standard gravity used as the default [m/s^2].
-G_DEFAULT = 9.81
+#: Gravitational acceleration of the cell [m/s^2]: the one value every module uses.
+GRAVITY = 9.81
 
 
 class NoSolution(IntEnum):
@@ -272,7 +273,7 @@ def _finite(*arrays) -> np.ndarray:
 # ---------------------------------------------------------------------------
 
 
-def trajectory(t, speed, angle, mass, k, g=G_DEFAULT):
+def trajectory(t, speed, angle, mass, k, g=GRAVITY):
     """Position of the object at time ``t`` after release (Eqs. 5-6).
 
     Parameters
@@ -365,7 +366,7 @@ def _flight_time_kernel(distance, speed, angle, mass, k):
     return (np.where(valid, t, np.nan),)
 
 
-def landing_distance(speed, angle, height, mass, k, g=G_DEFAULT):
+def landing_distance(speed, angle, height, mass, k, g=GRAVITY):
     """Horizontal distance [m] where the trajectory descends through ``height``.
 
     Parameters
@@ -482,7 +483,7 @@ def _landing_q(s: np.ndarray) -> np.ndarray:
 
 
 def release_speed_with_reason(
-    distance, height, mass, k, angle, g=G_DEFAULT, method="closed_form"
+    distance, height, mass, k, angle, g=GRAVITY, method="closed_form"
 ):
     """Release speed that lands the object on a target, and why it may not.
 
@@ -538,6 +539,10 @@ def _release_speed_kernel(distance, height, mass, k, angle, g):
         t = q * t_ideal  # flight time with drag
         tau = s * q
         speed = distance / (cos_a * t * _ex(tau))
+        # k = 0 is the ideal projectile, in its own closed form (the drag-free speed the
+        # cell has always used, bit for bit); drag never asks for less, not even by an ulp.
+        ideal = distance / cos_a * np.sqrt(g / (2.0 * (distance * np.tan(angle) - height)))
+        speed = np.where(k == 0.0, ideal, np.maximum(speed, ideal))
 
         # Descending branch: vertical velocity <= 0 at the target.
         descending = t * _sinhc(0.5 * tau) >= np.sqrt(rise / g)
@@ -547,7 +552,7 @@ def _release_speed_kernel(distance, height, mass, k, angle, g):
     return speed, reason
 
 
-def release_speed(distance, height, mass, k, angle, g=G_DEFAULT, method="closed_form"):
+def release_speed(distance, height, mass, k, angle, g=GRAVITY, method="closed_form"):
     """Release speed [m/s] reaching ``(distance, height)`` on the descending branch.
 
     Same parameters as :func:`release_speed_with_reason`; returns only the
@@ -646,7 +651,7 @@ def _psi_tilde(tau: np.ndarray) -> np.ndarray:
     return _chi(tau) / (ex * ex)
 
 
-def drag_coefficient_with_reason(speed, distance, height, mass, angle, g=G_DEFAULT):
+def drag_coefficient_with_reason(speed, distance, height, mass, angle, g=GRAVITY):
     """Air-resistance coefficient that explains an observed throw, and why not.
 
     The object was released at ``speed`` and ``angle`` and passed (landed at)
@@ -730,7 +735,7 @@ def _drag_kernel(speed, distance, height, mass, angle, g):
     return k, reason
 
 
-def drag_coefficient(speed, distance, height, mass, angle, g=G_DEFAULT):
+def drag_coefficient(speed, distance, height, mass, angle, g=GRAVITY):
     """Air-resistance coefficient k [N s/m] explaining an observed throw.
 
     Same parameters as :func:`drag_coefficient_with_reason`; returns only

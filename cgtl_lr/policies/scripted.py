@@ -11,19 +11,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.base import GraspDecision, ThrowDecision
-
-
-GRAVITY = 9.81
-
-
-def ideal_projectile_speed(distance: float, height: float, elevation: float, g: float = GRAVITY) -> float:
-    """||v|| of a drag-free projectile released at `elevation` that lands `distance` away and
-    `height` higher (negative: lower). NaN where no speed reaches the target."""
-    drop = distance * np.tan(elevation) - height
-    if drop <= 0 or distance <= 0:
-        return float("nan")
-    return float(distance / np.cos(elevation) * np.sqrt(g / (2 * drop)))
 
 
 def object_regions(height: np.ndarray, min_height: float = 0.004, min_area: int = 30):
@@ -125,7 +114,8 @@ class HeuristicPolicy:
         return GraspDecision((u, v), min(order, key=lambda r: clearances[r]))
 
     def choose_speed(self, geometry: dict, mass: float) -> float:
-        return ideal_projectile_speed(geometry["distance"], geometry["height"], geometry["elevation"])
+        """The ideal projectile's speed: PE-AD without drag (NaN where no speed reaches)."""
+        return float(release_speed(geometry["distance"], geometry["height"], 1.0, 0.0, geometry["elevation"]))
 
     # The GraspThrowPolicy protocol (cgtl_lr.policies.base).
     def choose_grasp(self, observation) -> GraspDecision:

@@ -18,18 +18,19 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from cgtl_lr.physics import (  # noqa: E402
+from cgtl_lr.physics import (
+    GRAVITY,  # noqa: E402
     NoSolution,
     drag_coefficient,
     release_speed,
     release_speed_with_reason,
 )
+from cgtl_lr.physics.ode import integrated_landing_distance  # noqa: E402
 
-G = 9.81
+G = GRAVITY
 TARGET_SOLVES_PER_S = 1e6
 TARGET_RATIO_VS_LM = 1000.0
 TARGET_LANDING_ERROR_M = 1e-6
@@ -53,37 +54,6 @@ def best_time(fn, repeats: int = 3) -> float:
         fn()
         best = min(best, time.perf_counter() - start)
     return best
-
-
-def ode_landing_distance(speed, angle, height, mass, k, g=G):
-    """Landing distance from solve_ivp (rtol 1e-12, atol 1e-14), descending branch.
-
-    Integrates to the apex, then from the apex to y = height, so the
-    descending crossing cannot be stepped over.  NaN if height is above it.
-    """
-    beta = k / mass
-
-    def rhs(_t, s):
-        return [s[2], s[3], -beta * s[2], -g - beta * s[3]]
-
-    def apex(_t, s):
-        return s[3]
-
-    def cross(_t, s):
-        return s[1] - height
-
-    apex.terminal, apex.direction = True, -1
-    cross.terminal, cross.direction = True, -1
-    opts = dict(method="DOP853", rtol=1e-12, atol=1e-14, max_step=0.02)
-    state = [0.0, 0.0, speed * np.cos(angle), speed * np.sin(angle)]
-    t_start = 0.0
-    if state[3] > 0.0:
-        up = solve_ivp(rhs, (0.0, 100.0), state, events=apex, **opts)
-        t_start, state = up.t_events[0][0], up.y_events[0][0]
-    if state[1] < height:
-        return np.nan
-    down = solve_ivp(rhs, (t_start, t_start + 200.0), state, events=cross, **opts)
-    return down.y_events[0][0][0] if down.t_events[0].size else np.nan
 
 
 def main() -> int:
@@ -128,7 +98,7 @@ def main() -> int:
     vo, ro = release_speed_with_reason(do, ho, mo, ko, ao)
     solved = ro == NoSolution.OK
     cases = zip(vo[solved], ao[solved], ho[solved], mo[solved], ko[solved])
-    x_ode = np.array([ode_landing_distance(*p) for p in cases])
+    x_ode = np.array([integrated_landing_distance(*p) for p in cases])
     err = np.abs(x_ode - do[solved])
     max_err = np.max(err) if err.size else np.nan
     print(f"max landing error vs ODE  : {max_err:.2e} m ({int(solved.sum())} targets, "

@@ -54,7 +54,7 @@ def one_transition_batch(reward: float) -> dict:
     for _ in range(2):
         store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
     buf = TransitionBuffer(store, 2)
-    buf.add(0, (3, 100, 100), reward, 1, False)
+    buf.add(0, (100, 100, 3), reward, 1, False)
     return buf.batch(np.array([0]))
 
 

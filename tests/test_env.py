@@ -11,7 +11,7 @@ from cgtl_lr.sim.simulator import InvalidAction, SimulationUnstable
 
 def make(num_objects=3, max_attempts=4, **kw):
     return gym.make("cgtl_lr/GraspThrow-v0", scene=SceneConfig(num_objects=num_objects),
-                    max_attempts=max_attempts, disable_env_checker=True, **kw)
+                    max_attempts=max_attempts, **kw)
 
 
 def rollout(seed, attempts=3):
@@ -22,9 +22,7 @@ def rollout(seed, attempts=3):
     for _ in range(2 * attempts):
         action = policy.act(obs, env.unwrapped.throw_geometry())
         obs, reward, terminated, truncated, info = env.step(action)
-        error = info.get("landing_error")
-        log.append((info["phase"], reward, info.get("mass"),
-                    "not detected" if error is not None and np.isnan(error) else error))
+        log.append((info["phase"], reward, info.get("mass"), info.get("landing_error")))
         if terminated or truncated:
             break
     env.close()
@@ -99,8 +97,43 @@ def test_unstable_physics_marks_the_attempt_invalid(monkeypatch):
 
     monkeypatch.setattr(sim, "grasp", explode)
     obs, reward, terminated, truncated, info = env.step({"grasp_pixel": [100, 100], "rotation": 0})
-    assert info["invalid"] and terminated and reward == 0.0
+    # the session cannot go on, through no fault of the agent: a truncation, not a terminal state
+    assert info["invalid"] and truncated and not terminated and reward == 0.0
     assert "grasp_success" not in info and "throw_success" not in info
+    env.close()
+
+
+def test_gymnasium_check_env_passes():
+    from gymnasium.utils.env_checker import check_env
+
+    env = make()
+    check_env(env.unwrapped, skip_render_check=True)  # raises on any failed check
+    env.close()
+
+
+def test_info_is_plain_and_full_results_are_on_the_env():
+    env = make(num_objects=2, max_attempts=6)
+    obs, _ = env.reset(seed=11)
+    policy = HeuristicPolicy(seed=11)
+    for _ in range(12):
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, env.unwrapped.throw_geometry()))
+        leaves = [info]
+        while leaves:  # no dataclass, no NaN anywhere in info
+            leaf = leaves.pop()
+            if isinstance(leaf, dict):
+                leaves.extend(leaf.values())
+            elif isinstance(leaf, (list, tuple)):
+                leaves.extend(leaf)
+            else:
+                assert leaf is None or isinstance(leaf, (bool, int, float, str, np.ndarray, np.generic)), type(leaf)
+                assert not (isinstance(leaf, float) and np.isnan(leaf))
+                assert not (isinstance(leaf, np.ndarray) and leaf.dtype.kind == "f" and np.isnan(leaf).any())
+        if info["phase"] == 1:
+            assert env.unwrapped.last_throw.success == info["throw_success"]
+            break
+        assert env.unwrapped.last_grasp.success == info["grasp_success"]
+        if terminated or truncated:
+            break
     env.close()
 
 

@@ -101,6 +101,11 @@ def test_same_seed_same_metrics(tmp_path):
     a = evaluate(_tiny(tmp_path / "a", "seen"))
     b = evaluate(_tiny(tmp_path / "b", "seen"))
     assert a["per_round"] == b["per_round"] and a["per_object"].keys() == b["per_object"].keys()
+    # same seed, same bytes; the wall clock lives beside the metrics
+    for name in ("metrics.json", "attempts.csv"):
+        assert (tmp_path / "a" / "seen" / name).read_bytes() == (tmp_path / "b" / "seen" / name).read_bytes(), name
+    assert "seconds" not in a
+    assert json.loads((tmp_path / "a" / "seen" / "timing.json").read_text())["seconds"] >= 0
 
 
 def test_custom_split_loads_a_users_object_spec(tmp_path):

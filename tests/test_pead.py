@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from scipy.special import lambertw
 
 from cgtl_lr.physics import (
+    GRAVITY,
     NoSolution,
     drag_coefficient,
     drag_coefficient_with_reason,
@@ -21,8 +21,9 @@ from cgtl_lr.physics import (
     release_speed_with_reason,
     trajectory,
 )
+from cgtl_lr.physics.ode import integrated_landing_distance
 
-G = 9.81
+G = GRAVITY
 DEG = np.pi / 180.0
 
 
@@ -35,39 +36,6 @@ def random_targets(n: int, seed: int, k_max: float = 0.1):
     distance = rng.uniform(0.5, 2.0, n)
     height = rng.uniform(-0.5, 0.1, n)
     return distance, height, mass, k, angle
-
-
-def ode_landing_distance(speed, angle, height, mass, k, g=G):
-    """Landing distance by integrating m a = -m g e_y - k v (independent reference).
-
-    Integrates to the apex first, then from the apex to the crossing of
-    ``height``: y decreases monotonically there, so the crossing on the
-    descending branch cannot be stepped over.  Returns NaN if ``height`` is
-    above the apex.
-    """
-    beta = k / mass
-
-    def rhs(_t, s):
-        return [s[2], s[3], -beta * s[2], -g - beta * s[3]]
-
-    def apex(_t, s):
-        return s[3]
-
-    def cross(_t, s):
-        return s[1] - height
-
-    apex.terminal, apex.direction = True, -1
-    cross.terminal, cross.direction = True, -1
-    opts = dict(method="DOP853", rtol=1e-12, atol=1e-14, max_step=0.02)
-    state = [0.0, 0.0, speed * np.cos(angle), speed * np.sin(angle)]
-    t_start = 0.0
-    if state[3] > 0.0:  # thrown upwards: integrate to the apex first
-        up = solve_ivp(rhs, (0.0, 100.0), state, events=apex, **opts)
-        t_start, state = up.t_events[0][0], up.y_events[0][0]
-    if state[1] < height:
-        return np.nan
-    down = solve_ivp(rhs, (t_start, t_start + 200.0), state, events=cross, **opts)
-    return down.y_events[0][0][0]
 
 
 # ---------------------------------------------------------------------------
@@ -91,7 +59,7 @@ def test_closed_form_lands_on_target_per_ode():
     assert solved.all(), np.unique(reason[~solved])
 
     x_ode = np.array(
-        [ode_landing_distance(*p) for p in zip(speed, a, h, m, k)]
+        [integrated_landing_distance(*p) for p in zip(speed, a, h, m, k)]
     )
     err = np.abs(x_ode - d)
     assert np.all(np.isfinite(err))
@@ -228,7 +196,7 @@ def test_landing_distance_against_ode():
     m = rng.uniform(0.01, 0.2, 12)
     k = rng.uniform(0.0, 0.1, 12)
     x = landing_distance(v, a, h, m, k)
-    x_ode = np.array([ode_landing_distance(*p) for p in zip(v, a, h, m, k)])
+    x_ode = np.array([integrated_landing_distance(*p) for p in zip(v, a, h, m, k)])
     np.testing.assert_array_equal(np.isnan(x), np.isnan(x_ode))
     assert np.isfinite(x).sum() >= 8
     np.testing.assert_allclose(x, x_ode, rtol=0, atol=1e-9)
@@ -315,7 +283,7 @@ def test_large_c_strong_drag():
     v = release_speed(d, h, m, k, a)
     assert np.isfinite(v) and v > 10 * release_speed(d, h, m, 0.0, a)
     assert landing_distance(v, a, h, m, k) == pytest.approx(d, abs=1e-10)
-    assert ode_landing_distance(v, a, h, m, k) == pytest.approx(d, abs=1e-7)
+    assert integrated_landing_distance(v, a, h, m, k) == pytest.approx(d, abs=1e-7)
 
 
 # ---------------------------------------------------------------------------

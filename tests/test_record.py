@@ -10,7 +10,8 @@ import pytest
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.validate import validate_dataset
-from cgtl_lr.recorders.recorder import (RecordingError, check_writable, dataset_statistics,
+from cgtl_lr.datasets.card import dataset_statistics
+from cgtl_lr.recorders.recorder import (RecordingError, check_writable,
                                         episode_seed, record)
 from cgtl_lr.sim.env import GraspThrowEnv
 
@@ -120,6 +121,41 @@ def _not_root():
 def _raise_unwritable():
     # Running as root, permissions do not stop writes: use a path under a file instead.
     raise RecordingError("dataset.root: cannot write to a directory under a file")
+
+
+def test_finished_dataset_keeps_no_empty_staging_folders(tiny_dataset):
+    root, _ = tiny_dataset
+    empty = [str(p.relative_to(root)) for p in root.rglob("*") if p.is_dir() and not any(p.iterdir())]
+    assert empty == [] and not (root / "images").exists()
+
+
+def test_attempt_frame_round_trip(tmp_path):
+    """A live attempt written as a frame reads back as the same attempt record."""
+    from cgtl_lr.datasets.rewards import RewardConfig
+    from cgtl_lr.policies.scripted import HeuristicPolicy
+    from cgtl_lr.recorders.frames import attempt_to_frame, frame_to_attempt
+    from cgtl_lr.rollout import run_session
+    from cgtl_lr.sim.config import SceneConfig
+
+    env = GraspThrowEnv(SceneConfig(num_objects=3), max_attempts=4)
+    attempts = run_session(env, HeuristicPolicy(seed=2), seed=2, capture=True)
+    env.close()
+    assert any(a.thrown for a in attempts), "the session needs a throw to compare"
+    for a in attempts:
+        b = frame_to_attempt(attempt_to_frame(a, reward=RewardConfig(), task="t"))
+        assert b.grasp == a.grasp and (b.valid, b.done, b.thrown) == (a.valid, a.done, a.thrown)
+        assert b.grasp_success == a.grasp_success and b.mass == pytest.approx(a.mass, rel=1e-6)
+        np.testing.assert_array_equal(b.color, a.color)
+        np.testing.assert_allclose(b.depth, a.depth, atol=1e-6)
+        if a.thrown:
+            assert b.throw.speed == pytest.approx(a.throw.speed) and b.throw.reference_speed == pytest.approx(a.throw.reference_speed)
+            for key in ("executed_speed", "landing_error", "release_distance", "release_height", "azimuth"):
+                assert getattr(b.throw_outcome, key) == pytest.approx(getattr(a.throw_outcome, key), rel=1e-6, nan_ok=True)
+            np.testing.assert_allclose(b.throw_outcome.wrench_trace, a.throw_outcome.wrench_trace, rtol=1e-6)
+            assert b.truth.k_fitted == pytest.approx(a.truth.k_fitted, rel=1e-6, nan_ok=True)
+        if a.grasp_success:
+            np.testing.assert_array_equal(b.grasp_outcome.mask > 0, a.grasp_outcome.mask > 0)
+            assert b.truth.object_id == a.truth.object_id >= 0
 
 
 def test_existing_dataset_is_never_overwritten(tiny_dataset):

@@ -41,7 +41,7 @@ def push(repo_id: str, root: str | Path, *, branch: str | None = None, tag: str 
     from huggingface_hub.errors import HfHubHTTPError
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from cgtl_lr.recorders.recorder import card_description
+    from cgtl_lr.datasets.card import card_description
 
     root = Path(root)
     problems = validate_dataset(root)

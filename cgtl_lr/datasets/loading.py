@@ -30,6 +30,12 @@ class Attempts:
     def column(self, key: str) -> np.ndarray:
         return self.columns[key]
 
+    def frame(self, row: int) -> dict:
+        """Row `row` as a frame (feature key -> value, images decoded), as the recorder wrote it."""
+        out = {k: v[row] for k, v in self.columns.items()}
+        out.update({k: v[row] for k, v in self.images.items()})
+        return out
+
     def subset(self, rows: np.ndarray) -> "Attempts":
         return Attempts(self.index[rows], {k: v[rows] for k, v in self.columns.items()},
                         {k: v[rows] for k, v in self.images.items()})

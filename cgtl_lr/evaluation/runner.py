@@ -23,6 +23,7 @@ from cgtl_lr.evaluation.metrics import Outcome, summarize
 from cgtl_lr.evaluation.splits import SPLITS, make_split
 from cgtl_lr.policies.factory import PolicyChoice
 from cgtl_lr.sim.config import SceneConfig
+from cgtl_lr.utils.jsonable import jsonable
 
 logger = logging.getLogger(__name__)
 
@@ -69,21 +70,19 @@ def round_seed(seed: int, round_index: int, refill: int) -> int:
     return int(np.random.SeedSequence([seed, round_index, refill]).generate_state(1)[0])
 
 
-def outcome_of(step, round_index: int) -> Outcome:
-    grasp, throw = step.grasp, step.throw
-    name = ""
+def outcome_of(attempt, round_index: int) -> Outcome:
     offset = math.nan
-    if grasp is not None and grasp.success:
-        name = grasp.truth.get("object_name", "")
-        raw = np.asarray(grasp.truth.get("grasp_offset_from_com", [math.nan] * 3), float)
-        offset = float(np.linalg.norm(raw[:2]))
+    if attempt.grasp_success and attempt.truth is not None:
+        offset = float(np.linalg.norm(attempt.truth.com_offset[:2]))
+    thrown = attempt.throw_outcome is not None
     return Outcome(
-        round=round_index, object=name, grasp_success=step.grasp_success,
-        thrown=throw is not None, throw_success=step.throw_success, valid=step.valid,
-        landing_error=float(throw.landing_error) if throw is not None else math.nan,
+        round=round_index, object=attempt.truth.object_name if attempt.grasp_success and attempt.truth else "",
+        grasp_success=attempt.grasp_success, thrown=thrown,
+        throw_success=thrown and attempt.throw_outcome.success, valid=attempt.valid,
+        landing_error=attempt.throw_outcome.landing_error if thrown else math.nan,
         grasp_offset_from_com=offset,
-        speed=float(throw.executed_speed) if throw is not None else math.nan,
-        overspeed=bool(throw.overspeed) if throw is not None else False)
+        speed=attempt.throw_outcome.executed_speed if thrown else math.nan,
+        overspeed=attempt.throw_outcome.overspeed if thrown else False)
 
 
 def split_of(cfg: EvalConfig):
@@ -93,9 +92,10 @@ def split_of(cfg: EvalConfig):
 
 
 def run_rounds(policy, cfg: EvalConfig, on_attempt=None) -> list[Outcome]:
-    """Every attempt of every round, in order."""
+    """Every attempt of every round, in order: each round is bin sessions from freshly
+    dropped bins until it has `eval.attempts` valid attempts."""
+    from cgtl_lr.rollout import run_session
     from cgtl_lr.sim.env import GraspThrowEnv
-    from cgtl_lr.sim.rollout import run_attempt
 
     settings = cfg.eval
     split = split_of(cfg)
@@ -104,26 +104,24 @@ def run_rounds(policy, cfg: EvalConfig, on_attempt=None) -> list[Outcome]:
     try:
         for r in range(settings.rounds):
             policy.reset(round_seed(cfg.seed, r, 0))
-            refill, invalid, done_here = 0, 0, 0
-            obs, _ = env.reset(seed=round_seed(cfg.seed, r, refill))
-            while done_here < settings.attempts:
-                step = run_attempt(env, policy, obs)
-                outcome = outcome_of(step, r)
+            count = {"valid": 0, "invalid": 0}
+
+            def score(attempt, r=r, count=count) -> bool:
+                outcome = outcome_of(attempt, r)
                 outcomes.append(outcome)
-                if step.valid:
-                    done_here += 1
-                else:
-                    invalid += 1
-                    if invalid > settings.max_invalid:
-                        raise RuntimeError(f"round {r}: more than eval.max_invalid="
-                                           f"{settings.max_invalid} attempts diverged")
+                count["valid" if attempt.valid else "invalid"] += 1
+                if count["invalid"] > settings.max_invalid:
+                    raise RuntimeError(f"round {r}: more than eval.max_invalid="
+                                       f"{settings.max_invalid} attempts diverged")
                 if on_attempt is not None:
                     on_attempt(outcome)
-                if step.terminated or step.truncated or not step.valid:
-                    refill += 1  # bin empty (or the physics diverged): drop the objects again
-                    obs, _ = env.reset(seed=round_seed(cfg.seed, r, refill))
-                else:
-                    obs = step.next_observation
+                return count["valid"] >= settings.attempts  # the round is complete
+
+            refill = 0
+            while count["valid"] < settings.attempts:
+                # bin empty (or the physics diverged): drop the objects again
+                run_session(env, policy, round_seed(cfg.seed, r, refill), on_attempt=score)
+                refill += 1
     finally:
         env.close()
     return outcomes
@@ -143,13 +141,17 @@ def evaluate(cfg: EvalConfig) -> dict:
     started = time.perf_counter()
     outcomes = run_rounds(policy, cfg, on_attempt=bar)
     bar.close()
+    seconds = time.perf_counter() - started
     metrics = summarize(outcomes)
     metrics.update(
         policy=cfg.policy.path or cfg.policy.type,
         policy_type=getattr(getattr(policy, "config", None), "type", None) or getattr(policy, "name", cfg.policy.type),
-        seed=cfg.seed, rounds=cfg.eval.rounds, attempts_per_round=cfg.eval.attempts,
-        seconds=round(time.perf_counter() - started, 1), **split.describe())
-    (out / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=1))
+        seed=cfg.seed, rounds=cfg.eval.rounds, attempts_per_round=cfg.eval.attempts, **split.describe())
+    # metrics.json is a function of the seed alone (same seed, same bytes); the wall clock
+    # goes beside it.
+    (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=1))
+    (out / "timing.json").write_text(json.dumps({"seconds": round(seconds, 1),
+                                                 "attempts": len(outcomes)}, indent=1))
     with open(out / "attempts.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(outcomes[0].as_row()))
         writer.writeheader()
@@ -210,16 +212,3 @@ def plot_per_object(metrics: dict, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-
-
-def _jsonable(obj):
-    """NaN -> None so metrics.json is strict JSON."""
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and math.isnan(obj):
-        return None
-    if isinstance(obj, (np.floating, np.integer)):
-        return _jsonable(obj.item())
-    return obj

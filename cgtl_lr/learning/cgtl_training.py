@@ -2,9 +2,10 @@
 
     1. ARE-Net: loaded from `policy.are_net_path`, or trained on the offline dataset.
     2. Offline phase: replay buffers from any dataset `cgtl-dataset validate` accepts (a real
-       robot's too): every valid attempt is a grasp transition, every throw a throw
-       transition, with the method's own rewards (Eqs. 14-15) and its own throw reference
-       (a recorded speed becomes the compensation bin nearest speed - v_r).
+       robot's too), each frame read back as an `Attempt`: every valid attempt is a grasp
+       transition, every throw a throw transition, with the method's own rewards (Eqs. 14-15)
+       and its own throw reference (a commanded speed becomes the compensation bin nearest
+       speed - v_r; the same rule for the online attempts).
     3. Online phase: the policy acts in the simulator (epsilon-greedy), its attempts are
        recorded into a LeRobotDataset as they happen, and each attempt is followed by updates
        on batches mixing online and offline transitions (lerobot's OnlineOfflineMixer).
@@ -20,7 +21,6 @@ from __future__ import annotations
 import csv
 import json
 import logging
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,19 +30,22 @@ import torch
 from lerobot.configs.policies import PreTrainedConfig
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performance
+from cgtl_lr.datasets.rewards import RewardConfig
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
+from cgtl_lr.learning.checkpoints import load_training_state, save_checkpoint, set_rng_state
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
-from cgtl_lr.learning.replay import AttemptStore, TransitionBuffer
-from cgtl_lr.physics import release_speed
+from cgtl_lr.learning.replay import AgentBuffers
+from cgtl_lr.recorders.frames import frame_to_attempt
+from cgtl_lr.rollout.attempt import Attempt
 from cgtl_lr.sim.config import SceneConfig
+from cgtl_lr.utils.jsonable import jsonable
 
 logger = logging.getLogger(__name__)
 
+# The features an attempt needs to become transitions (besides colour, depth and the mask).
 FRAME_COLUMNS = [S.TARGET, S.MASS, S.ACTION, S.REFERENCE_SPEED, S.COMPENSATION_SPEED,
-                 S.GRASP_SUCCESS, S.THROWN, S.LANDING_ERROR, S.VALID, S.DONE,
-                 "complementary_info.executed_speed", "complementary_info.release_distance",
-                 "complementary_info.release_height", "complementary_info.release_angle"]
+                 S.GRASP_SUCCESS, S.THROWN, S.THROW_SUCCESS, S.LANDING_ERROR, S.VALID, S.DONE,
+                 S.EXECUTED_SPEED, S.RELEASE_DISTANCE, S.RELEASE_HEIGHT, S.RELEASE_ANGLE]
 
 
 @dataclass
@@ -80,41 +83,15 @@ class CGTLTrainPipeline(CGTLTrainConfig):
 
 
 # ----------------------------------------------------------------------------- data
-class AgentBuffers:
-    """An attempt store with its grasp and throw transitions (one per data source)."""
-
-    def __init__(self, capacity: int, size: int, seed: int, device):
-        self.store = AttemptStore(capacity, size)
-        self.grasp = TransitionBuffer(self.store, capacity, seed)
-        self.throw = TransitionBuffer(self.store, capacity, seed + 1)
-        self.grasp.device = self.throw.device = device
-        self._last_grasp_row: int | None = None
-
-    def add_attempt(self, a: dict, policy_cfg, *, learn_grasp: bool = True) -> None:
-        """One attempt (the features of one frame) as transitions with the method's rewards."""
-        if not a["valid"]:
-            self._last_grasp_row = None
-            return
-        rewards = RewardConfig(grasp_reward=policy_cfg.grasp_reward, throw_weight=policy_cfg.throw_weight,
-                               distance_scale=policy_cfg.distance_scale,
-                               include_throw=policy_cfg.throw_in_grasp_reward)
-        i = self.store.add(a["color"], a["depth"], a["target"], a["mass"], a.get("mask"))
-        if self._last_grasp_row is not None:  # the previous attempt of this session leads here
-            self.grasp.set_next_state(self._last_grasp_row, i)
-            self._last_grasp_row = None
-        r_t = throw_performance(a["landing_error"], rewards) if a["thrown"] else 0.0
-        r_g = grasp_reward(a["grasp_success"], r_t, rewards)
-        u, v, rotation = int(a["action"][0]), int(a["action"][1]), int(a["action"][2])
-        if learn_grasp:
-            self.grasp.add(i, (rotation, v, u), r_g, -1, bool(a["done"]))
-            if not a["done"]:
-                self._last_grasp_row = self.grasp.size - 1
-        if a["thrown"] and a.get("compensation_index", -1) >= 0:
-            self.throw.add(i, (a["compensation_index"], v, u), r_t, -1, True)
+def method_rewards(policy_cfg) -> RewardConfig:
+    """The method's own rewards (Eqs. 14-15), recomputed from each attempt's landing error."""
+    return RewardConfig(grasp_reward=policy_cfg.grasp_reward, throw_weight=policy_cfg.throw_weight,
+                        distance_scale=policy_cfg.distance_scale,
+                        include_throw=policy_cfg.throw_in_grasp_reward)
 
 
 def compensation_index(policy_cfg, speed: float, reference: float) -> int:
-    """The bin of Q_t nearest to the recorded speed (minus the method's reference); -1 if the
+    """The bin of Q_t nearest to the commanded speed (minus the method's reference); -1 if the
     speed lies outside the bins (the transition cannot be expressed in this method's actions)."""
     values = np.asarray(policy_cfg.compensation_values())
     want = speed if policy_cfg.reference == "none" else speed - reference
@@ -123,22 +100,14 @@ def compensation_index(policy_cfg, speed: float, reference: float) -> int:
     return i if abs(values[i] - want) <= step / 2 + 1e-9 else -1
 
 
-def method_reference(policy, color, depth, target, mass, mask, pixel, geometry) -> float:
-    """v_r of the method for one recorded attempt (batch of one)."""
-    cfg = policy.config
-    if cfg.reference == "none":
-        return 0.0
-    if cfg.reference == "ipe":
-        return float(release_speed(geometry["distance"], geometry["height"], 1.0, 0.0, geometry["elevation"]))
-    obs = {"color": color, "depth": depth[..., None] if depth.ndim == 2 else depth,
-           "target": target, "mass": np.array([mass]), "grasp_mask": mask}
-    policy._cache = None
-    return policy.reference_speed(obs, _Grasp(pixel), geometry)
-
-
-class _Grasp:
-    def __init__(self, pixel):
-        self.pixel = (int(pixel[0]), int(pixel[1]))
+@torch.no_grad()
+def method_compensation(policy, attempt: Attempt) -> int:
+    """The Q_t channel of a throw in this method's actions: the commanded speed minus the
+    method's own reference v_r for that throw (one rule for recorded and online attempts)."""
+    if not (attempt.thrown and policy.config.compensation):
+        return -1
+    v_r = policy.reference_speed(attempt.throw_observation(), attempt.grasp, attempt.throw_geometry())
+    return compensation_index(policy.config, attempt.throw.speed, v_r)
 
 
 def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device) -> AgentBuffers:
@@ -148,47 +117,14 @@ def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device) -> AgentBu
     attempts = load_attempts(root, FRAME_COLUMNS, videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
     n = len(attempts)
     buffers = AgentBuffers(max(n, 1), attempts.images[S.COLOR].shape[1], cfg.seed, device)
-    c = attempts.columns
+    rewards = method_rewards(policy.config)
     policy.eval()
     for r in range(n):
-        thrown = bool(np.asarray(c[S.THROWN][r]).reshape(-1)[0])
-        action = np.asarray(c[S.ACTION][r], float)
-        a = {"color": attempts.images[S.COLOR][r], "depth": attempts.images[S.DEPTH][r].astype(np.float32),
-             "target": c[S.TARGET][r], "mass": float(np.asarray(c[S.MASS][r]).reshape(-1)[0]),
-             "mask": attempts.images[S.GRASP_MASK][r], "action": action,
-             "valid": bool(np.asarray(c[S.VALID][r]).reshape(-1)[0]),
-             "grasp_success": bool(np.asarray(c[S.GRASP_SUCCESS][r]).reshape(-1)[0]),
-             "thrown": thrown, "done": bool(np.asarray(c[S.DONE][r]).reshape(-1)[0]),
-             "landing_error": float(np.asarray(c[S.LANDING_ERROR][r]).reshape(-1)[0])}
-        if thrown and policy.config.compensation:
-            geometry = {"distance": float(np.asarray(c["complementary_info.release_distance"][r]).reshape(-1)[0]),
-                        "height": float(np.asarray(c["complementary_info.release_height"][r]).reshape(-1)[0]),
-                        "elevation": float(np.asarray(c["complementary_info.release_angle"][r]).reshape(-1)[0])}
-            with torch.no_grad():
-                v_r = method_reference(policy, a["color"], a["depth"], a["target"], a["mass"],
-                                       a["mask"], action[:2], geometry)
-            speed = float(np.asarray(c["complementary_info.executed_speed"][r]).reshape(-1)[0])
-            a["compensation_index"] = compensation_index(policy.config, speed, v_r)
-        buffers.add_attempt(a, policy.config)
+        attempt = frame_to_attempt(attempts.frame(r))
+        buffers.add_attempt(attempt, rewards, compensation=method_compensation(policy, attempt))
     logger.info("offline replay: %d attempts, %d grasp and %d throw transitions (%.1f MB)",
                 n, len(buffers.grasp), len(buffers.throw), buffers.store.nbytes / 1e6)
     return buffers
-
-
-def frame_to_attempt(frame: dict, policy_cfg) -> dict:
-    """The online recorder's frame (cgtl_lr.recorders.frames) as an attempt for the buffers."""
-    thrown = bool(frame[S.THROWN][0])
-    a = {"color": frame[S.COLOR], "depth": frame[S.DEPTH][..., 0], "target": frame[S.TARGET],
-         "mass": float(frame[S.MASS][0]), "mask": frame[S.GRASP_MASK][..., 0],
-         "action": frame[S.ACTION], "valid": bool(frame[S.VALID][0]),
-         "grasp_success": bool(frame[S.GRASP_SUCCESS][0]), "thrown": thrown,
-         "done": bool(frame[S.DONE][0]), "landing_error": float(frame[S.LANDING_ERROR][0])}
-    if thrown and policy_cfg.compensation:
-        # The action the policy chose: v_c of its bin (the arm may have run it slower).
-        values = np.asarray(policy_cfg.compensation_values())
-        chosen = float(frame[S.ACTION][3]) if policy_cfg.reference == "none" else float(frame[S.COMPENSATION_SPEED][0])
-        a["compensation_index"] = int(np.argmin(np.abs(values - chosen)))
-    return a
 
 
 # ----------------------------------------------------------------------------- batches
@@ -227,58 +163,6 @@ def _device_sample(buffer):
     """Route a TransitionBuffer's sample to its device (OnlineOfflineMixer passes none)."""
     original = buffer.sample
     buffer.sample = lambda batch_size, device=None: original(batch_size, device or buffer.device)
-
-
-# ----------------------------------------------------------------------------- checkpoints
-def _rng_state(policy, buffers: list[AgentBuffers]) -> dict:
-    return {"torch": torch.get_rng_state(), "policy": policy.rng.bit_generator.state,
-            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-            "buffers": [(b.grasp.get_state(), b.throw.get_state()) for b in buffers]}
-
-
-def _set_rng_state(state: dict, policy, buffers: list[AgentBuffers]) -> None:
-    torch.set_rng_state(state["torch"])
-    if state.get("cuda") is not None and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(state["cuda"])
-    policy.rng.bit_generator.state = state["policy"]
-    for b, (g, t) in zip(buffers, state["buffers"]):
-        b.grasp.set_state(g)
-        b.throw.set_state(t)
-
-
-def save_checkpoint(out: Path, policy, algo: DoubleDQN, progress: dict, buffers: list[AgentBuffers],
-                    online: AgentBuffers | None) -> Path:
-    ckpt = out / "checkpoints" / "last"
-    tmp = out / "checkpoints" / ".last.tmp"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    policy.save_pretrained(tmp)
-    state = {"algorithm": algo.training_state(), "progress": progress, "rng": _rng_state(policy, buffers)}
-    if online is not None:
-        s, g, t = online.store, online.grasp, online.throw
-        state["online"] = {
-            "store": {k: getattr(s, k)[:s.size].copy() for k in ("color", "depth", "target", "mass", "mask")},
-            "grasp": {k: getattr(g, k)[:g.size].copy() for k in ("state", "next_state", "action", "reward", "done")},
-            "throw": {k: getattr(t, k)[:t.size].copy() for k in ("state", "next_state", "action", "reward", "done")},
-            "last_grasp_row": online._last_grasp_row}
-    torch.save(state, tmp / "training_state.pt")
-    if ckpt.exists():
-        shutil.rmtree(ckpt)
-    tmp.rename(ckpt)  # a checkpoint is whole or absent
-    return ckpt
-
-
-def _restore_online(online: AgentBuffers, saved: dict) -> None:
-    s = online.store
-    for k, v in saved["store"].items():
-        getattr(s, k)[:len(v)] = v
-    s.size = len(saved["store"]["mass"])
-    for name in ("grasp", "throw"):
-        buf = getattr(online, name)
-        for k, v in saved[name].items():
-            getattr(buf, k)[:len(v)] = v
-        buf.size = len(saved[name]["reward"])
-    online._last_grasp_row = saved["last_grasp_row"]
 
 
 # ----------------------------------------------------------------------------- the pipeline
@@ -336,9 +220,10 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     from tqdm.auto import tqdm
 
     from cgtl_lr.policies.cgtl import POLICY_CLASSES
-    from cgtl_lr.recorders.config import DatasetRecordConfig, EpisodeConfig, RecordConfig
-    from cgtl_lr.recorders.journal import Journal
-    from cgtl_lr.recorders.recorder import ShardRecorder, episode_seed, quiet_video_encoders
+    from cgtl_lr.recorders.episodes import episode_seed
+    from cgtl_lr.recorders.frames import attempt_to_frame
+    from cgtl_lr.recorders.writer import DatasetWriter
+    from cgtl_lr.rollout import run_session
     from cgtl_lr.sim.env import GraspThrowEnv
 
     out = Path(cfg.output_dir)
@@ -357,7 +242,8 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     policy.to(device)
     policy.reset(cfg.seed)
     algo = DoubleDQN(policy, cfg.algorithm)
-    (out / "train_config.json").write_text(json.dumps(_jsonable(cfg), indent=1))
+    rewards = method_rewards(policy.config)
+    (out / "train_config.json").write_text(json.dumps(jsonable(cfg), indent=1))
 
     root = cfg.dataset.resolved_root()
     print(f"offline data: {root}")
@@ -368,15 +254,15 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     progress = {"offline_steps": 0, "online_sessions": 0, "online_attempts": 0,
                 "grasps": 0, "throw_hits": 0, "throws": 0}
     if resuming:
-        state = torch.load(ckpt_dir / "training_state.pt", weights_only=False)
+        state = load_training_state(ckpt_dir)
         algo.load_training_state(state["algorithm"])
         progress = state["progress"]
         if "online" in state:
-            _restore_online(online, state["online"])
-        _set_rng_state(state["rng"], policy, [offline, online])
+            online.load_state(state["online"])
+        set_rng_state(state["rng"], policy, [offline, online])
         print(f"resuming from {ckpt_dir}: {progress['offline_steps']} offline updates, "
               f"{progress['online_sessions']} online sessions")
-    logger_ = TrainLogger(out, resuming)
+    log = TrainLogger(out, resuming)
     start = time.perf_counter()
 
     # ---- offline phase: Double DQN on the recorded attempts -----------------------------
@@ -392,79 +278,65 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
         if step % cfg.log_every == 0 or step == cfg.offline_steps:
             logs = stats.to_log_dict()
             bar.set_postfix(grasp_loss=f"{logs.get('grasp_loss', 0):.3f}", throw_loss=f"{logs.get('throw_loss', 0):.3f}")
-            logger_.log({"phase": "offline", "step": step, "attempts": 0,
-                         "lr": algo.optimizers["grasp"].param_groups[0]["lr"], **logs})
+            log.log({"phase": "offline", "step": step, "attempts": 0,
+                     "lr": algo.optimizers["grasp"].param_groups[0]["lr"], **logs})
         if step % cfg.checkpoint_every == 0 or step == cfg.offline_steps:
             save_checkpoint(out, policy, algo, progress, [offline, online], online)
     bar.close()
 
     # ---- online phase: act in the simulator, record, learn ------------------------------
-    online_root = Path(cfg.online.dataset_root) if cfg.online.dataset_root else out / "online_dataset"
-    record_cfg = RecordConfig(
-        dataset=DatasetRecordConfig(repo_id=cfg.online.dataset_repo_id, root=str(online_root),
-                                    checkpoint_every=1_000_000),
-        episode=EpisodeConfig(max_attempts=cfg.online.max_attempts_per_session),
-        scene=cfg.online.scene, seed=cfg.seed + 1, progress=False)
-    recorder = ShardRecorder(record_cfg, online_root, cfg.online.dataset_repo_id)
-    journal = Journal(online_root)
     if cfg.online.attempts > progress["online_attempts"]:
-        quiet_video_encoders()
-        # Online episodes the training state does not know (a crash after recording one but
+        online_root = Path(cfg.online.dataset_root) if cfg.online.dataset_root else out / "online_dataset"
+        # One journal for the whole phase: the dataset is made whole once, at the end.
+        writer = DatasetWriter(online_root, cfg.online.dataset_repo_id, checkpoint_every=1_000_000)
+        # Online sessions the training state does not know (a crash after recording one but
         # before its checkpoint) are dropped: data and learning stay in step.
-        if journal.exists():
-            for f in sorted(journal.path.glob("episode-*.npz")):
-                if int(f.stem.split("-")[1]) >= progress["online_sessions"]:
-                    f.unlink()
-        online_root.parent.mkdir(parents=True, exist_ok=True)
-        dataset = recorder._open(journal)
+        writer.discard_journaled(progress["online_sessions"])
         env = GraspThrowEnv(cfg.online.scene, max_attempts=cfg.online.max_attempts_per_session)
-        pool_names = [o.name for o in env.sim.object_pool]
-        recorder.write_objects_table(env.sim.object_pool)
         mixed = MixedBatches(offline, online, cfg, learn_grasp_online=policy_cfg.grasp_learning_online)
         bar = tqdm(total=cfg.online.attempts, initial=progress["online_attempts"], desc=f"{policy.name} online",
                    disable=not cfg.progress, dynamic_ncols=True)
 
-        def after_attempt(frame: dict) -> None:
-            online.add_attempt(frame_to_attempt(frame, policy.config), policy.config,
+        def learn(attempt: Attempt) -> None:
+            online.add_attempt(attempt, rewards, compensation=method_compensation(policy, attempt),
                                learn_grasp=policy_cfg.grasp_learning_online)
             progress["online_attempts"] += 1
-            progress["grasps"] += bool(frame[S.GRASP_SUCCESS][0])
-            progress["throws"] += bool(frame[S.THROWN][0])
-            progress["throw_hits"] += bool(frame[S.THROW_SUCCESS][0])
+            progress["grasps"] += attempt.valid and attempt.grasp_success
+            progress["throws"] += attempt.thrown
+            progress["throw_hits"] += attempt.throw_success
             policy.train()
             stats = None
             for _ in range(cfg.online.updates_per_attempt):
                 stats = algo.update(mixed)
-            policy.eval()
-            policy._cache = None  # the networks changed: the next decision recomputes
+            policy.eval()  # the networks changed: the next decision computes afresh
             policy.epsilon = cfg.algorithm.epsilon(progress["online_attempts"])
             n = progress["online_attempts"]
             gsr = progress["grasps"] / n
             tsr = progress["throw_hits"] / max(1, progress["throws"])
             bar.update(1)
             bar.set_postfix(grasp=f"{100 * gsr:.0f}%", throw=f"{100 * tsr:.0f}%", eps=f"{policy.epsilon:.2f}")
-            logger_.log({"phase": "online", "step": algo.updates, "attempts": n, "grasp_success": gsr,
-                         "throw_success": tsr, "epsilon": policy.epsilon,
-                         "lr": algo.optimizers["grasp"].param_groups[0]["lr"],
-                         **(stats.to_log_dict() if stats else {})})
+            log.log({"phase": "online", "step": algo.updates, "attempts": n, "grasp_success": gsr,
+                     "throw_success": tsr, "epsilon": policy.epsilon,
+                     "lr": algo.optimizers["grasp"].param_groups[0]["lr"],
+                     **(stats.to_log_dict() if stats else {})})
 
         try:
-            while progress["online_attempts"] < cfg.online.attempts:
-                session = progress["online_sessions"]
-                seed = episode_seed(cfg.seed + 1, session)
-                policy.epsilon = cfg.algorithm.epsilon(progress["online_attempts"])
-                policy.eval()
-                frames = recorder._episode(env, policy, seed, pool_names, on_attempt=after_attempt)
-                journal.write_episode(session, frames)
-                recorder._write_episode(dataset, frames)
-                progress["online_sessions"] += 1
-                save_checkpoint(out, policy, algo, progress, [offline, online], online)
+            with writer:
+                writer.write_objects_table(env.sim.object_pool)
+                while progress["online_attempts"] < cfg.online.attempts:
+                    session = progress["online_sessions"]
+                    seed = episode_seed(cfg.seed + 1, session)
+                    policy.epsilon = cfg.algorithm.epsilon(progress["online_attempts"])
+                    policy.eval()
+                    attempts = run_session(env, policy, seed, capture=True, on_attempt=learn)
+                    writer.write_episode(session, [attempt_to_frame(a, reward=rewards, task=writer.spec.task)
+                                                   for a in attempts])
+                    progress["online_sessions"] += 1
+                    save_checkpoint(out, policy, algo, progress, [offline, online], online)
         finally:
             bar.close()
             env.close()
-            dataset.finalize()
-            journal.remove()
-    logger_.close()
+    log.close()
     result = {"policy": policy.name, "offline_steps": progress["offline_steps"],
               "online_attempts": progress["online_attempts"], "online_sessions": progress["online_sessions"],
               "online_grasp_success": progress["grasps"] / max(1, progress["online_attempts"]),
@@ -472,17 +344,3 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
               "seconds": time.perf_counter() - start, "checkpoint": str(ckpt_dir)}
     (out / "metrics.json").write_text(json.dumps(result, indent=1))
     return result
-
-
-def _jsonable(obj):
-    import dataclasses
-
-    if dataclasses.is_dataclass(obj):
-        return {f.name: _jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (str, int, float, bool)) or obj is None:
-        return obj
-    return str(obj)

@@ -1,6 +1,6 @@
 """Double DQN for CGTL's two agents (paper III-C, Eqs. 10-13), read top to bottom.
 
-Grasp agent:  Q_g(s, a) with a = (rotation, pixel) over G-Net's 18 x 224 x 224 output.
+Grasp agent:  Q_g(s, a) with a = (pixel, rotation) over G-Net's 18 x 224 x 224 output.
     y_g = r_g + gamma_g (1 - done) Q_g_target(s', argmax_a' Q_g_online(s', a'))
 Throw agent:  Q_t(s, a) with a = one of K compensation velocities, read at the grasp pixel.
     y_t = r_t (+ gamma_t (1 - done) ... as above; gamma_t = 0: each throw is one decision)
@@ -32,6 +32,7 @@ from lerobot.rl.algorithms.base import RLAlgorithm
 from lerobot.rl.algorithms.configs import RLAlgorithmConfig, TrainingStats
 
 from cgtl_lr.datasets import schema as S
+from cgtl_lr.learning.replay import q_at, q_over_channels
 
 
 @RLAlgorithmConfig.register_subclass("double_dqn")
@@ -82,12 +83,6 @@ def td_loss(prediction: torch.Tensor, target: torch.Tensor, cfg: DoubleDQNConfig
     raise ValueError(f"algorithm.loss: expected 'huber' or 'mse', got {cfg.loss!r}")
 
 
-def _pick(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-    """Q(s, a) from maps q (B, A, H, W) at actions (B, 3) = (channel, v, u)."""
-    b = torch.arange(q.shape[0], device=q.device)
-    return q[b, action[:, 0], action[:, 1], action[:, 2]]
-
-
 def conservative_gap(q_all: torch.Tensor, q_sa: torch.Tensor) -> torch.Tensor:
     """mean over the batch of logsumexp_a Q(s, a) - Q(s, a_data); q_all (B, A), -inf where not allowed."""
     return (torch.logsumexp(q_all, dim=1) - q_sa).mean()
@@ -124,7 +119,7 @@ class DoubleDQN(RLAlgorithm):
         s, s_next = batch["state"], batch["next_state"]
         policy = self.policy
         q, _, _ = policy.gnet(s[S.COLOR], s[S.DEPTH], s[S.TARGET][:, :2])
-        q_sa = _pick(q, batch["action"])
+        q_sa = q_at(q, batch["action"])
         with torch.no_grad():
             valid = policy.grasp_mask(s_next[S.DEPTH]).expand(-1, q.shape[1], -1, -1)
             q_online_next, _, _ = policy.gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
@@ -155,7 +150,7 @@ class DoubleDQN(RLAlgorithm):
     def throw_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
         q_t = self.throw_q(self.policy.mtc, batch["state"])
         a = batch["action"]
-        q_sa = _pick(q_t, a)
+        q_sa = q_at(q_t, a)
         with torch.no_grad():
             y = batch["reward"].clone()
             if self.config.gamma_throw > 0:  # a throw agent that looks past its own throw
@@ -164,14 +159,13 @@ class DoubleDQN(RLAlgorithm):
                 online = self.throw_q(self.policy.mtc, s_next)
                 target = self.throw_q(self.target_mtc, s_next)
                 # the next grasp pixel is not known here: value the next state at the same pixel
-                a = batch["action"]
-                pix = lambda q: q[torch.arange(len(a)), :, a[:, 1], a[:, 2]].reshape(-1, k)  # noqa: E731
                 y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_throw,
-                                      pix(online), pix(target))
+                                      q_over_channels(online, a).reshape(-1, k),
+                                      q_over_channels(target, a).reshape(-1, k))
         loss = td_loss(q_sa, y, self.config)
         info = {"throw_loss": loss.item(), "throw_q": q_sa.detach().mean().item()}
         if self.config.cql_alpha > 0:  # over the K compensations at the grasp pixel
-            gap = conservative_gap(q_t[torch.arange(len(a)), :, a[:, 1], a[:, 2]], q_sa)
+            gap = conservative_gap(q_over_channels(q_t, a), q_sa)
             loss = loss + self.config.cql_alpha * gap
             info["throw_cql_gap"] = gap.item()
         return loss, info

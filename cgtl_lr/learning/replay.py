@@ -1,4 +1,4 @@
-"""Compact replay buffers for the grasp and the throw agent.
+"""Compact replay buffers for the grasp and the throw agent, filled from attempt records.
 
 lerobot's `ReplayBuffer` stores every state tensor as float32, and next states again: a
 224 x 224 RGB-D attempt would take about 1.6 MB, 16 GB for 10,000 attempts. These buffers keep
@@ -13,6 +13,8 @@ import numpy as np
 import torch
 
 from cgtl_lr.datasets import schema as S
+from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performance
+from cgtl_lr.rollout.attempt import Attempt
 
 DEPTH_UNIT = 1e-4  # m per stored depth level (uint16: 0 - 6.5 m)
 
@@ -60,8 +62,9 @@ class AttemptStore:
 class TransitionBuffer:
     """(state index, action, reward, next state index, done) rows over an AttemptStore.
 
-    Grasp transitions: action = (rotation, v, u), next state = the next attempt of the same
-    bin session. Throw transitions: action = (compensation index, v, u) with (u, v) the grasp
+    An action is (u, v, channel): the pixel in the attempt record's (column, row) order and
+    the Q-map channel. Grasp transitions: channel = the rotation, next state = the next attempt
+    of the same bin session. Throw transitions: channel = the compensation bin at the grasp
     pixel, done = True (one decision per throw, gamma_throw = 0 by default).
     """
 
@@ -117,3 +120,68 @@ class TransitionBuffer:
 
     def set_state(self, state: dict) -> None:
         self.rng.bit_generator.state = state["rng"]
+
+
+def q_at(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """Q(s, a) from maps q (B, channels, H, W) at actions (B, 3) = (u, v, channel)."""
+    b = torch.arange(q.shape[0], device=q.device)
+    return q[b, action[:, 2], action[:, 1], action[:, 0]]
+
+
+def q_over_channels(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """Every channel's Q (B, channels) at each action's pixel."""
+    b = torch.arange(q.shape[0], device=q.device)
+    return q[b, :, action[:, 1], action[:, 0]]
+
+
+class AgentBuffers:
+    """An attempt store with its grasp and throw transitions (one per data source)."""
+
+    def __init__(self, capacity: int, size: int, seed: int, device):
+        self.store = AttemptStore(capacity, size)
+        self.grasp = TransitionBuffer(self.store, capacity, seed)
+        self.throw = TransitionBuffer(self.store, capacity, seed + 1)
+        self.grasp.device = self.throw.device = device
+        self.last_grasp_row: int | None = None  # the session's previous grasp transition
+
+    def add_attempt(self, attempt: Attempt, rewards: RewardConfig, *, compensation: int = -1,
+                    learn_grasp: bool = True) -> None:
+        """One attempt as transitions with the method's rewards (Eqs. 14-15); `compensation`
+        is the throw's Q_t channel (-1: the throw is not one of this method's actions)."""
+        if not attempt.valid:
+            self.last_grasp_row = None
+            return
+        a = attempt
+        i = self.store.add(a.color, a.depth, a.target, a.mass, a.grasp_outcome.mask if a.grasp_success else None)
+        if self.last_grasp_row is not None:  # the previous attempt of this session leads here
+            self.grasp.set_next_state(self.last_grasp_row, i)
+            self.last_grasp_row = None
+        r_t = throw_performance(a.landing_error, rewards) if a.thrown else 0.0
+        u, v = a.grasp.pixel
+        if learn_grasp:
+            self.grasp.add(i, (u, v, a.grasp.rotation), grasp_reward(a.grasp_success, r_t, rewards), -1, a.done)
+            if not a.done:
+                self.last_grasp_row = self.grasp.size - 1
+        if a.thrown and compensation >= 0:
+            self.throw.add(i, (u, v, compensation), r_t, -1, True)
+
+    def state(self) -> dict:
+        """Everything that restores these buffers' contents exactly."""
+        s, g, t = self.store, self.grasp, self.throw
+        rows = ("state", "next_state", "action", "reward", "done")
+        return {"store": {k: getattr(s, k)[:s.size].copy() for k in ("color", "depth", "target", "mass", "mask")},
+                "grasp": {k: getattr(g, k)[:g.size].copy() for k in rows},
+                "throw": {k: getattr(t, k)[:t.size].copy() for k in rows},
+                "last_grasp_row": self.last_grasp_row}
+
+    def load_state(self, saved: dict) -> None:
+        s = self.store
+        for k, v in saved["store"].items():
+            getattr(s, k)[:len(v)] = v
+        s.size = len(saved["store"]["mass"])
+        for name in ("grasp", "throw"):
+            buf = getattr(self, name)
+            for k, v in saved[name].items():
+                getattr(buf, k)[:len(v)] = v
+            buf.size = len(saved[name]["reward"])
+        self.last_grasp_row = saved["last_grasp_row"]

@@ -3,25 +3,16 @@
 A policy sees what a real cell sees: the env observation (colour and depth heightmaps, the
 target, and after the grasp the measured mass and wrench) and the cell's throw geometry
 (release point, distance and height to the target, release angle: `env.throw_geometry()`).
+Its decisions are the attempt record's own types (`cgtl_lr.rollout.attempt`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol
 
+from cgtl_lr.rollout.attempt import GraspDecision, ThrowDecision
 
-@dataclass
-class GraspDecision:
-    pixel: tuple[int, int]  # (u, v) = (column, row) in the heightmap
-    rotation: int  # index i of phi = i * 180 / rotations degrees
-
-
-@dataclass
-class ThrowDecision:
-    speed: float  # ||v|| = v_r + v_c [m/s]
-    reference_speed: float  # v_r
-    compensation_speed: float = 0.0  # v_c
+__all__ = ["GraspDecision", "GraspThrowPolicy", "ThrowDecision"]
 
 
 class GraspThrowPolicy(Protocol):

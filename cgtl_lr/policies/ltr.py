@@ -3,7 +3,7 @@
 Given an observation (the heightmaps before the grasp), the measured mass, the grasp (its
 pixel and, once lifted, the object's mask) and the throw geometry toward the target, LTR
 returns the reference release speed v_r = release_speed(distance, height, m, k, angle) with k
-the ARE-Net ARC-map averaged over the grasped object.
+the ARE-Net ARC-map averaged over the grasped object. The CGTL policies throw with it.
 """
 
 from __future__ import annotations
@@ -34,18 +34,24 @@ class LearnedThrowReference:
         return next(self.are_net.parameters()).device
 
     @torch.no_grad()
-    def object_k(self, observation: dict, mass: float, grasp_pixel, mask: np.ndarray | None = None) -> float:
+    def object_k(self, observation: dict, mass: float, grasp_pixel, mask: np.ndarray | None = None,
+                 features: torch.Tensor | None = None) -> float:
+        """k of the grasped object; `features` are ARE-Net's image features k_u of this
+        observation when the caller has them already (they are computed otherwise)."""
         batch = observation_batch(observation, mass, self.device)
-        arc = self.are_net.arc_map(batch["observation.images.color"], batch["observation.images.depth"],
-                                   batch["observation.mass"])
+        if features is None:
+            features = self.are_net.image_features(batch["observation.images.color"],
+                                                   batch["observation.images.depth"])
+        size = np.asarray(observation["color"]).shape[:2]
+        arc = self.are_net.arc_map_from_features(features, batch["observation.mass"], size)
         m = None if mask is None else torch.as_tensor(np.asarray(mask, np.float32), device=self.device)[None, None]
-        pixel = torch.tensor([grasp_pixel], dtype=torch.float32, device=self.device)
+        pixel = torch.tensor([tuple(grasp_pixel)], dtype=torch.float32, device=self.device)
         return float(self.are_net.object_k(arc, m, pixel)[0])
 
     def reference(self, observation: dict, mass: float, grasp_pixel, geometry: dict,
-                  mask: np.ndarray | None = None) -> ThrowReference:
+                  mask: np.ndarray | None = None, features: torch.Tensor | None = None) -> ThrowReference:
         """v_r for throwing the grasped object toward the target `geometry` describes."""
-        k = self.object_k(observation, mass, grasp_pixel, mask)
+        k = self.object_k(observation, mass, grasp_pixel, mask, features)
         speed, reason = release_speed_with_reason(geometry["distance"], geometry["height"],
                                                   max(float(mass), 1e-3), k, geometry["elevation"])
         return ThrowReference(float(speed), k, int(reason))

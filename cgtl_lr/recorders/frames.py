@@ -1,4 +1,9 @@
-"""One grasp-throw attempt as one dataset frame, feature by feature (datasets/specs/*.yaml)."""
+"""An `Attempt` as one dataset frame and back, feature by feature (datasets/specs/*.yaml).
+
+`attempt_to_frame` is what the recorders write; `frame_to_attempt` reads a recorded frame (a
+dict of feature -> value, as `cgtl_lr.datasets.loading` or the journal give it) back into the
+same record, so learners and tools handle recorded and live attempts alike.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +13,11 @@ import numpy as np
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performance
-from cgtl_lr.policies.base import GraspDecision, ThrowDecision
-from cgtl_lr.sim.calibration import fitted_linear_k
-from cgtl_lr.sim.simulator import GraspResult, ThrowResult
+from cgtl_lr.rollout.attempt import (Attempt, GraspDecision, GraspOutcome, SimTruth, ThrowDecision,
+                                     ThrowOutcome)
 
 NAN = float("nan")
+WRENCH_TRACE_SHAPE = (64, 6)  # the throw's wrist wrench trace, stored flattened
 
 
 def _f32(*values) -> np.ndarray:
@@ -25,89 +30,150 @@ def _vec(value, n: int) -> np.ndarray:
     return np.asarray(value, dtype=np.float32).reshape(n)
 
 
-def attempt_frame(*, color: np.ndarray, height: np.ndarray, landing_before: np.ndarray,
-                  landing_after: np.ndarray, target: np.ndarray, target_compartment: int,
-                  decision: GraspDecision, grasp: GraspResult | None,
-                  throw_decision: ThrowDecision | None, throw: ThrowResult | None,
-                  release_angle: float, reward_cfg: RewardConfig, done: bool, valid: bool = True,
-                  task: str) -> dict:
-    """The robot-side features of one attempt (what a real cell records too)."""
-    size = height.shape[0]
-    grasped = bool(valid and grasp is not None and grasp.success)
-    thrown = bool(grasped and throw is not None)
-    landing_error = throw.landing_error if thrown else NAN
-    r_t = throw_performance(landing_error, reward_cfg) if thrown else 0.0
-    speed = throw_decision.speed if (thrown and throw_decision) else NAN
+def _flag(value: bool) -> np.ndarray:
+    return np.array([bool(value)])
+
+
+def attempt_to_frame(a: Attempt, *, reward: RewardConfig, task: str, include_truth: bool = True) -> dict:
+    """The frame of one attempt: the robot-side features (what a real cell records too) and,
+    with `include_truth`, the simulator's `sim.*` ground truth."""
+    size = a.depth.shape[0]
+    g, t, throw = a.grasp_outcome, a.throw_outcome, a.throw
+    grasped, thrown = a.valid and a.grasp_success, a.thrown
+    r_t = throw_performance(t.landing_error, reward) if thrown else 0.0
     frame = {
-        S.COLOR: np.asarray(color, np.uint8),
-        S.DEPTH: np.asarray(height, np.float32).reshape(size, size, 1),
-        S.LANDING_BEFORE: np.asarray(landing_before, np.uint8),
-        S.LANDING_AFTER: np.asarray(landing_after, np.uint8),
-        S.WRENCH: _vec(grasp.wrench if grasp else np.zeros(6), 6),
-        S.WRENCH_TARE: _vec(grasp.wrench_tare if grasp else np.zeros(6), 6),
-        S.MASS: _f32(grasp.mass if grasp else 0.0),
-        S.TARGET: _vec(target, 3),
+        S.COLOR: np.asarray(a.color, np.uint8),
+        S.DEPTH: np.asarray(a.depth, np.float32).reshape(size, size, 1),
+        S.LANDING_BEFORE: np.asarray(a.landing_before, np.uint8),
+        S.LANDING_AFTER: np.asarray(a.landing_after, np.uint8),
+        S.WRENCH: _vec(g.wrench, 6),
+        S.WRENCH_TARE: _vec(g.wrench_tare, 6),
+        S.MASS: _f32(g.mass),
+        S.TARGET: _vec(a.target, 3),
         # Single-channel images go to 16-bit PNG in LeRobot; they read back as their values.
-        S.GRASP_MASK: (np.asarray(grasp.object_mask, np.uint16) if grasped
+        S.GRASP_MASK: (np.asarray(g.mask, np.uint16) if grasped
                        else np.zeros((size, size), np.uint16)).reshape(size, size, 1),
         # 64 x 6, flattened: LeRobot's aggregation cannot concatenate 2-D numeric columns.
-        S.THROW_WRENCH: (np.asarray(throw.wrench_trace, np.float32).reshape(-1) if thrown
-                         else np.full(64 * 6, np.nan, np.float32)),
-        S.ACTION: _f32(decision.pixel[0], decision.pixel[1], decision.rotation, speed),
-        S.REFERENCE_SPEED: _f32(throw_decision.reference_speed if (thrown and throw_decision) else NAN),
-        S.COMPENSATION_SPEED: _f32(throw_decision.compensation_speed if (thrown and throw_decision) else NAN),
-        S.LANDING_PIXEL: _vec(throw.landing.pixel if thrown else None, 2),
-        S.LANDING_POSITION: _vec(throw.landing.position if thrown else None, 3),
-        S.LANDING_DETECTED: np.array([bool(thrown and throw.landing.detected)]),
-        S.GRASP_SUCCESS: np.array([grasped]),
-        S.THROW_SUCCESS: np.array([bool(thrown and throw.success)]),
-        S.REWARD: _f32(grasp_reward(grasped, r_t, reward_cfg)),
-        S.DONE: np.array([bool(done)]),
+        S.THROW_WRENCH: (np.asarray(t.wrench_trace, np.float32).reshape(-1) if thrown
+                         else np.full(math.prod(WRENCH_TRACE_SHAPE), np.nan, np.float32)),
+        S.ACTION: _f32(a.grasp.pixel[0], a.grasp.pixel[1], a.grasp.rotation, throw.speed if thrown else NAN),
+        S.REFERENCE_SPEED: _f32(throw.reference_speed if thrown else NAN),
+        S.COMPENSATION_SPEED: _f32(throw.compensation_speed if thrown else NAN),
+        S.LANDING_PIXEL: _vec(t.landing_pixel if thrown else None, 2),
+        S.LANDING_POSITION: _vec(t.landing_position if thrown else None, 3),
+        S.LANDING_DETECTED: _flag(thrown and t.landing_detected),
+        S.GRASP_SUCCESS: _flag(grasped),
+        S.THROW_SUCCESS: _flag(thrown and t.success),
+        S.REWARD: _f32(grasp_reward(grasped, r_t, reward)),
+        S.DONE: _flag(a.done),
         S.THROW_REWARD: _f32(r_t),
-        S.LANDING_ERROR: _f32(landing_error),
-        S.VALID: np.array([bool(valid)]),
-        S.THROWN: np.array([thrown]),
-        "complementary_info.overspeed": np.array([bool(thrown and throw.overspeed)]),
-        "complementary_info.executed_speed": _f32(throw.executed_speed if thrown else NAN),
-        "complementary_info.release_position": _vec(throw.release_position if thrown else None, 3),
-        "complementary_info.release_distance": _f32(throw.release_distance if thrown else NAN),
-        "complementary_info.release_height": _f32(throw.release_height if thrown else NAN),
-        "complementary_info.release_angle": _f32(release_angle),
-        "complementary_info.azimuth": _f32(throw.azimuth if thrown else NAN),
-        "complementary_info.target_compartment": np.array([int(target_compartment)], np.int64),
-        "complementary_info.grasp_position": _vec(grasp.position if grasp else None, 3),
-        "complementary_info.grasp_angle": _f32(grasp.rotation_angle if grasp else
-                                               math.pi * decision.rotation / 18),
+        S.LANDING_ERROR: _f32(t.landing_error if thrown else NAN),
+        S.VALID: _flag(a.valid),
+        S.THROWN: _flag(thrown),
+        S.OVERSPEED: _flag(thrown and t.overspeed),
+        S.EXECUTED_SPEED: _f32(t.executed_speed if thrown else NAN),
+        S.RELEASE_POSITION: _vec(t.release_position if thrown else None, 3),
+        S.RELEASE_DISTANCE: _f32(t.release_distance if thrown else NAN),
+        S.RELEASE_HEIGHT: _f32(t.release_height if thrown else NAN),
+        S.RELEASE_ANGLE: _f32(a.release_angle),
+        S.AZIMUTH: _f32(t.azimuth if thrown else NAN),
+        S.TARGET_COMPARTMENT: np.array([int(a.target_compartment)], np.int64),
+        S.GRASP_POSITION: _vec(g.position, 3),
+        S.GRASP_ANGLE: _f32(g.angle),
         "task": task,
     }
+    if include_truth:
+        frame.update(_truth_features(a.truth or SimTruth(), size))
     return frame
 
 
-def sim_truth_features(*, grasp: GraspResult | None, throw: ThrowResult | None, objects,
-                       object_ids: list[int], segmentation: np.ndarray | None, size: int) -> dict:
-    """The simulator-only ground truth (sim.*), which a real robot's dataset leaves out."""
-    grasped = grasp is not None and grasp.success
-    held = grasp.truth.get("held_object", -1) if grasped else -1
-    thrown = grasped and throw is not None
-    obj = objects[held] if held >= 0 else None
-    seg = np.zeros((size, size), np.uint16)
-    if segmentation is not None:
-        # session object index -> object id + 1 (0 stays the bin), a 16-bit PNG
-        lookup = np.asarray([i + 1 for i in object_ids] + [0], np.uint16)
-        seg = lookup[np.where(segmentation >= 0, segmentation, len(object_ids))]
-    release = throw.truth.get("release", {}) if thrown else {}
+def _truth_features(truth: SimTruth, size: int) -> dict:
+    seg = truth.segmentation if truth.segmentation is not None else np.zeros((size, size), np.uint16)
     return {
-        "sim.object_id": np.array([object_ids[held] if held >= 0 else -1], np.int64),
-        "sim.true_mass": _f32(grasp.truth["true_mass"] if held >= 0 else NAN),
-        "sim.k_linear": _f32(obj.aero.k_linear if obj else NAN),
-        "sim.k_quadratic": _f32(obj.aero.k_quadratic if obj else NAN),
-        "sim.k_fitted": _f32(fitted_linear_k(throw.truth, grasp.truth["true_mass"])
-                             if (thrown and held >= 0) else NAN),
-        "sim.com_offset": _vec(grasp.truth.get("grasp_offset_from_com") if held >= 0 else None, 3),
-        "sim.release_velocity": _vec(release.get("velocity"), 3),
-        "sim.first_contact": _vec(throw.truth.get("first_contact") if thrown else None, 3),
-        "sim.rest_position": _vec(throw.truth.get("rest_position") if thrown else None, 3),
-        "sim.rest_compartment": np.array([throw.truth.get("rest_compartment", -1) if thrown else -1],
-                                         np.int64),
-        "sim.segmentation": seg.reshape(size, size, 1),
+        "sim.object_id": np.array([truth.object_id], np.int64),
+        "sim.true_mass": _f32(truth.true_mass),
+        "sim.k_linear": _f32(truth.k_linear),
+        "sim.k_quadratic": _f32(truth.k_quadratic),
+        "sim.k_fitted": _f32(truth.k_fitted),
+        "sim.com_offset": _vec(truth.com_offset, 3),
+        "sim.release_velocity": _vec(truth.release_velocity, 3),
+        "sim.first_contact": _vec(truth.first_contact, 3),
+        "sim.rest_position": _vec(truth.rest_position, 3),
+        "sim.rest_compartment": np.array([truth.rest_compartment], np.int64),
+        "sim.segmentation": np.asarray(seg, np.uint16).reshape(size, size, 1),
     }
+
+
+# ----------------------------------------------------------------------------- and back
+def _scalar(frame: dict, key: str, default=NAN):
+    value = frame.get(key)
+    return default if value is None else np.asarray(value).reshape(-1)[0].item()
+
+
+def _array(frame: dict, key: str, n: int) -> np.ndarray:
+    value = frame.get(key)
+    return np.full(n, np.nan) if value is None else np.asarray(value, float).reshape(n)
+
+
+def _image(frame: dict, key: str):
+    value = frame.get(key)
+    if value is None:
+        return None
+    value = np.asarray(value)
+    return value[..., 0] if value.ndim == 3 and value.shape[-1] == 1 else value
+
+
+def frame_to_attempt(frame: dict) -> Attempt:
+    """A recorded frame (feature key -> value; images decoded) as an `Attempt`.
+
+    Features a dataset lacks (a real robot's has no `sim.*`; a loader may skip images) come
+    back as NaN / None. The detected landing's compartment is not a feature: -1 (unknown).
+    """
+    action = np.asarray(frame[S.ACTION], float).reshape(4)
+    thrown = bool(_scalar(frame, S.THROWN))
+    depth = _image(frame, S.DEPTH)
+    mask = _image(frame, S.GRASP_MASK)
+    grasp = GraspOutcome(
+        success=bool(_scalar(frame, S.GRASP_SUCCESS)), mass=float(_scalar(frame, S.MASS)),
+        wrench=_array(frame, S.WRENCH, 6), wrench_tare=_array(frame, S.WRENCH_TARE, 6),
+        mask=None if mask is None else np.asarray(mask, np.uint8),
+        position=_array(frame, S.GRASP_POSITION, 3), angle=float(_scalar(frame, S.GRASP_ANGLE)))
+    throw = outcome = None
+    if thrown:
+        throw = ThrowDecision(float(action[3]), float(_scalar(frame, S.REFERENCE_SPEED)),
+                              float(_scalar(frame, S.COMPENSATION_SPEED)))
+        trace = frame.get(S.THROW_WRENCH)
+        outcome = ThrowOutcome(
+            executed_speed=float(_scalar(frame, S.EXECUTED_SPEED)),
+            overspeed=bool(_scalar(frame, S.OVERSPEED, False)),
+            landing_detected=bool(_scalar(frame, S.LANDING_DETECTED)),
+            landing_pixel=_array(frame, S.LANDING_PIXEL, 2),
+            landing_position=_array(frame, S.LANDING_POSITION, 3),
+            success=bool(_scalar(frame, S.THROW_SUCCESS)),
+            landing_error=float(_scalar(frame, S.LANDING_ERROR)), landing_compartment=-1,
+            release_position=_array(frame, S.RELEASE_POSITION, 3),
+            release_distance=float(_scalar(frame, S.RELEASE_DISTANCE)),
+            release_height=float(_scalar(frame, S.RELEASE_HEIGHT)),
+            azimuth=float(_scalar(frame, S.AZIMUTH)),
+            wrench_trace=(np.full(WRENCH_TRACE_SHAPE, np.nan) if trace is None
+                          else np.asarray(trace, float).reshape(WRENCH_TRACE_SHAPE)))
+    truth = None
+    if "sim.object_id" in frame:
+        truth = SimTruth(
+            object_id=int(_scalar(frame, "sim.object_id")), true_mass=float(_scalar(frame, "sim.true_mass")),
+            k_linear=float(_scalar(frame, "sim.k_linear")), k_quadratic=float(_scalar(frame, "sim.k_quadratic")),
+            k_fitted=float(_scalar(frame, "sim.k_fitted")), com_offset=_array(frame, "sim.com_offset", 3),
+            release_velocity=_array(frame, "sim.release_velocity", 3),
+            first_contact=_array(frame, "sim.first_contact", 3),
+            rest_position=_array(frame, "sim.rest_position", 3),
+            rest_compartment=int(_scalar(frame, "sim.rest_compartment", -1)),
+            segmentation=_image(frame, "sim.segmentation"))
+    return Attempt(
+        color=frame.get(S.COLOR), depth=None if depth is None else np.asarray(depth, np.float32),
+        target=_array(frame, S.TARGET, 3),
+        target_compartment=int(_scalar(frame, S.TARGET_COMPARTMENT, -1)),
+        release_angle=float(_scalar(frame, S.RELEASE_ANGLE)),
+        grasp=GraspDecision((int(action[0]), int(action[1])), int(action[2])), grasp_outcome=grasp,
+        throw=throw, throw_outcome=outcome, valid=bool(_scalar(frame, S.VALID, True)),
+        done=bool(_scalar(frame, S.DONE)), landing_before=frame.get(S.LANDING_BEFORE),
+        landing_after=frame.get(S.LANDING_AFTER), truth=truth)

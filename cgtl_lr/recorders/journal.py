@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+
 class Journal:
     """Lives beside the dataset (`.<name>.journal/`), never inside it: LeRobot creates the
     dataset's root itself, and a journal inside would travel with `push_to_hub`."""
@@ -57,10 +58,16 @@ class Journal:
         np.savez_compressed(tmp, **arrays)
         os.replace(tmp, self.path / f"episode-{index:06d}.npz")  # atomic: whole or absent
 
+    def indexed_episode_files(self) -> list[tuple[int, Path]]:
+        """(episode index, file) of every journaled episode, in order."""
+        return [(int(f.stem.split("-")[1]), f) for f in sorted(self.path.glob("episode-*.npz"))]
+
+    def episode_files(self) -> list[Path]:
+        return [f for _, f in self.indexed_episode_files()]
+
     def episodes(self) -> list[tuple[int, list[dict]]]:
         out = []
-        for file in sorted(self.path.glob("episode-*.npz")):
-            index = int(file.stem.split("-")[1])
+        for index, file in self.indexed_episode_files():
             with np.load(file) as data:
                 arrays = {k: data[k] for k in data.files}
             n = len(arrays["task"])

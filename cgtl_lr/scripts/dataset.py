@@ -78,7 +78,7 @@ def cmd_show(args) -> int:
 
 def cmd_info(args) -> int:
     from cgtl_lr.datasets.validate import summary_line
-    from cgtl_lr.recorders.recorder import dataset_statistics
+    from cgtl_lr.datasets.card import dataset_statistics
 
     root = _default_root(args.repo_id, args.root)
     stats = dataset_statistics(root)

@@ -21,7 +21,8 @@ import cgtl_lr  # noqa: F401  (GL backend, env registration)
 from cgtl_lr.paths import config_root
 from cgtl_lr.policies.scripted import HeuristicPolicy
 from cgtl_lr.recorders.config import RecordConfig
-from cgtl_lr.recorders.recorder import RecordingError, dataset_statistics, record
+from cgtl_lr.datasets.card import dataset_statistics
+from cgtl_lr.recorders.recorder import RecordingError, record
 from cgtl_lr.scripts._exit import exit_now
 from cgtl_lr.sim.simulator import GraspThrowSimulator
 from cgtl_lr.utils.figures import cell_overview

@@ -7,7 +7,12 @@ when the bin is empty and is truncated after `max_attempts` attempts.
 
 Rewards are the plain outcomes (1 for a successful grasp on a grasp step, 1 for a throw into
 the target compartment on a throw step); the learning agents shape their own (paper Eqs. 14,
-15) from `info`, which also carries the simulator's ground truth under `info["truth"]`.
+15). `info` holds plain values only (numbers, flags, arrays; None where a value does not
+exist, e.g. the landing error of a throw the box camera did not find), with the simulator's
+ground truth under `info["truth"]`; the full results of the last grasp and throw are
+`env.unwrapped.last_grasp` / `last_throw` (`GraspResult` / `ThrowResult`). An attempt whose
+physics diverged truncates the episode (`info["invalid"]`): the bin session cannot go on,
+through no fault of the agent.
 """
 
 from __future__ import annotations
@@ -20,9 +25,24 @@ from gymnasium import spaces
 
 from cgtl_lr.sim.config import SceneConfig
 from cgtl_lr.sim.objects import ObjectSpec
-from cgtl_lr.sim.simulator import GraspThrowSimulator, InvalidAction, SimulationUnstable
+from cgtl_lr.sim.simulator import (GraspResult, GraspThrowSimulator, InvalidAction, SimulationUnstable,
+                                   ThrowResult)
 
 GRASP_PHASE, THROW_PHASE = 0, 1
+
+
+def plain(value):
+    """`value` with every non-finite float (and array holding one) as None, copied: info values
+    compare equal across same-seed runs (Gymnasium's determinism check) and are never shared."""
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return None if (value.dtype.kind == "f" and not np.isfinite(value).all()) else value.copy()
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    return value
 
 
 class GraspThrowEnv(gym.Env):
@@ -56,7 +76,8 @@ class GraspThrowEnv(gym.Env):
         self._attempts = 0
         self._target_compartment = 0
         self._heightmap = None
-        self._last_grasp = None
+        self.last_grasp: GraspResult | None = None  # the last step's full results
+        self.last_throw: ThrowResult | None = None
 
     # ------------------------------------------------------------------ helpers
     def _pick_target(self) -> None:
@@ -76,10 +97,11 @@ class GraspThrowEnv(gym.Env):
 
     def _observation(self) -> dict[str, Any]:
         hm = self._heightmap
-        mass = self._last_grasp.mass if (self._phase == THROW_PHASE and self._last_grasp) else 0.0
-        wrench = self._last_grasp.wrench if (self._phase == THROW_PHASE and self._last_grasp) else np.zeros(6)
-        return {
-            "color": hm.color,
+        holding = self._phase == THROW_PHASE and self.last_grasp is not None
+        mass = self.last_grasp.mass if holding else 0.0
+        wrench = self.last_grasp.wrench if holding else np.zeros(6)
+        return {  # fresh arrays every call: callers keep what they are given
+            "color": hm.color.copy(),
             "depth": hm.height[..., None].astype(np.float32),
             "target": self.target.astype(np.float32),
             "target_compartment": self._target_compartment,
@@ -96,7 +118,7 @@ class GraspThrowEnv(gym.Env):
         self.sim.reset(seed=scene_seed, objects=(options or {}).get("objects"))
         self._phase = GRASP_PHASE
         self._attempts = 0
-        self._last_grasp = None
+        self.last_grasp = self.last_throw = None
         self._pick_target()
         self._heightmap = self.sim.observe()
         return self._observation(), {"objects": [o.name for o in self.sim.cell.objects],
@@ -112,10 +134,11 @@ class GraspThrowEnv(gym.Env):
             else:
                 reward = self._throw_step(action, info)
         except SimulationUnstable as exc:
-            # Physics diverged: this attempt counts as neither a success nor a failure.
+            # Physics diverged: this attempt counts as neither a success nor a failure, and
+            # the session cannot go on (a truncation, not a terminal state of the task).
             info.update(invalid=True, reason=str(exc))
             self._phase = GRASP_PHASE
-            return self._observation(), 0.0, True, False, info
+            return self._observation(), 0.0, False, True, info
         terminated = self._phase == GRASP_PHASE and self.sim.bin_empty
         truncated = (not terminated) and self._phase == GRASP_PHASE and self._attempts >= self.max_attempts
         info["attempts"] = self._attempts
@@ -124,10 +147,11 @@ class GraspThrowEnv(gym.Env):
     def _grasp_step(self, action: dict, info: dict) -> float:
         if "grasp_pixel" not in action or "rotation" not in action:
             raise InvalidAction("action: a grasp step needs 'grasp_pixel' (u, v) and 'rotation'")
+        self.last_grasp = self.last_throw = None
         result = self.sim.grasp(action["grasp_pixel"], action["rotation"])  # validates first
-        self._last_grasp = result
-        info.update(grasp=result, grasp_success=result.success, mass=result.mass,
-                    truth=result.truth)
+        self.last_grasp = result
+        info.update(grasp_success=bool(result.success), mass=float(result.mass),
+                    truth=plain(result.truth))
         if result.success:
             self._phase = THROW_PHASE
         else:
@@ -142,8 +166,9 @@ class GraspThrowEnv(gym.Env):
         if speed.size != 1:
             raise InvalidAction(f"speed: expected one release speed in m/s, got {action['speed']!r}")
         result = self.sim.throw(self.target, speed[0], self._target_compartment)
-        info.update(throw=result, throw_success=result.success, truth=result.truth,
-                    overspeed=result.overspeed, landing_error=result.landing_error)
+        self.last_throw = result
+        info.update(throw_success=bool(result.success), overspeed=bool(result.overspeed),
+                    landing_error=plain(float(result.landing_error)), truth=plain(result.truth))
         self._attempts += 1
         self._phase = GRASP_PHASE
         self._heightmap = self.sim.observe()

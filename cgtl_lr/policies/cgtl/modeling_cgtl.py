@@ -25,6 +25,7 @@ from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.base import GraspDecision, ThrowDecision
 from cgtl_lr.policies.backbones import RGBDEncoder
 from cgtl_lr.policies.cgtl import configuration_cgtl as C
+from cgtl_lr.policies.ltr import LearnedThrowReference
 
 
 class PositionEncoder(nn.Module):
@@ -192,6 +193,7 @@ class CGTLPolicy(PreTrainedPolicy):
                                                      encoder_resolution=config.are_encoder_resolution))
             for p in self.are_net.parameters():
                 p.requires_grad_(False)
+            self.ltr = LearnedThrowReference(self.are_net)
         are_channels = self.are_net.encoder.out_channels if self.are_net is not None else 0
         self.mtc = MTCNet(config, are_channels) if config.compensation else None
         self.register_buffer("compensations", torch.tensor(config.compensation_values()),
@@ -228,7 +230,8 @@ class CGTLPolicy(PreTrainedPolicy):
     def _observe(self, observation: dict) -> dict:
         """Network outputs for one observation, computed once and shared by the grasp and the
         throw decision of an attempt (both see the heightmaps taken before the grasp)."""
-        key = (observation["color"].__array_interface__["data"][0], float(np.asarray(observation["depth"]).sum()),
+        key = (hash(np.ascontiguousarray(observation["color"]).tobytes()),
+               hash(np.ascontiguousarray(observation["depth"], np.float32).tobytes()),
                tuple(np.asarray(observation["target"], float).round(6)))
         if self._cache is not None and self._cache[0] == key:
             return self._cache[1]
@@ -240,6 +243,11 @@ class CGTLPolicy(PreTrainedPolicy):
             out["k_u"] = self.are_net.image_features(color, depth)
         self._cache = (key, out)
         return out
+
+    def train(self, mode: bool = True):
+        """Also forgets the cached network outputs: after training, decisions compute afresh."""
+        self._cache = None
+        return super().train(mode)
 
     # --------------------------------------------------------------- the policy protocol
     def reset(self, seed: int | None = None) -> None:
@@ -263,25 +271,19 @@ class CGTLPolicy(PreTrainedPolicy):
         return GraspDecision((u, v), rotation)
 
     def reference_speed(self, observation: dict, grasp: GraspDecision, geometry: dict) -> float:
+        """v_r of this method: LTR (ARE-Net's k with PE-AD), the ideal projectile (PE-AD at
+        k = 0, also LTR's fallback where no drag-consistent speed exists), or none."""
         d, h, a = geometry["distance"], geometry["height"], geometry["elevation"]
-        mass = float(np.asarray(observation.get("mass", [0.0])).reshape(-1)[0])
         if self.config.reference == "none":
             return 0.0
+        ideal = float(release_speed(d, h, 1.0, 0.0, a))
         if self.config.reference == "ipe":
-            return float(release_speed(d, h, 1.0, 0.0, a))
-        from cgtl_lr.physics import release_speed_with_reason
-
+            return ideal
+        mass = float(np.asarray(observation.get("mass", [0.0])).reshape(-1)[0])
         out = self._observe(observation)
-        device = out["color"].device
-        arc = self.are_net.arc_map_from_features(out["k_u"], torch.tensor([mass], device=device),
-                                                 out["color"].shape[-2:])
-        mask = observation.get("grasp_mask")
-        m = None if mask is None else torch.as_tensor(np.asarray(mask, np.float32), device=device)[None, None]
-        k = float(self.are_net.object_k(arc, m, torch.tensor([grasp.pixel], dtype=torch.float32, device=device))[0])
-        speed, _ = release_speed_with_reason(d, h, max(mass, 1e-3), k, a)
-        if not np.isfinite(speed):  # no drag-consistent speed: fall back to the ideal one
-            return float(release_speed(d, h, 1.0, 0.0, a))
-        return float(speed)
+        ref = self.ltr.reference(observation, mass, grasp.pixel, geometry, observation.get("grasp_mask"),
+                                 features=out["k_u"])
+        return ref.speed if np.isfinite(ref.speed) else ideal
 
     @torch.inference_mode()
     def choose_throw(self, observation: dict, grasp: GraspDecision, geometry: dict) -> ThrowDecision:

@@ -1,0 +1,49 @@
+"""Training checkpoints: the policy (`save_pretrained`) and, beside it, everything an exact
+resume needs (target networks, optimizers, schedulers, random states, online replay data)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import torch
+
+from cgtl_lr.learning.replay import AgentBuffers
+
+
+def rng_state(policy, buffers: list[AgentBuffers]) -> dict:
+    return {"torch": torch.get_rng_state(), "policy": policy.rng.bit_generator.state,
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+            "buffers": [(b.grasp.get_state(), b.throw.get_state()) for b in buffers]}
+
+
+def set_rng_state(state: dict, policy, buffers: list[AgentBuffers]) -> None:
+    torch.set_rng_state(state["torch"])
+    if state.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+    policy.rng.bit_generator.state = state["policy"]
+    for b, (g, t) in zip(buffers, state["buffers"]):
+        b.grasp.set_state(g)
+        b.throw.set_state(t)
+
+
+def save_checkpoint(out: Path, policy, algo, progress: dict, buffers: list[AgentBuffers],
+                    online: AgentBuffers | None) -> Path:
+    """`out/checkpoints/last`, whole or absent (written beside it, then renamed)."""
+    ckpt = out / "checkpoints" / "last"
+    tmp = out / "checkpoints" / ".last.tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    policy.save_pretrained(tmp)
+    state = {"algorithm": algo.training_state(), "progress": progress, "rng": rng_state(policy, buffers)}
+    if online is not None:
+        state["online"] = online.state()
+    torch.save(state, tmp / "training_state.pt")
+    if ckpt.exists():
+        shutil.rmtree(ckpt)
+    tmp.rename(ckpt)
+    return ckpt
+
+
+def load_training_state(ckpt: Path) -> dict:
+    return torch.load(Path(ckpt) / "training_state.pt", weights_only=False)

@@ -1,0 +1,70 @@
+"""Record in N local processes, each into its own shard, then merge with lerobot's
+`aggregate_datasets` (episodes e with e % N == shard i go to shard i)."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Callable
+
+from cgtl_lr.datasets import schema as S
+from cgtl_lr.recorders.config import RecordConfig
+from cgtl_lr.recorders.episodes import make_writer, record_episodes
+from cgtl_lr.recorders.writer import RecordingError, quiet_video_encoders
+
+
+def shard_root(root: Path, index: int) -> Path:
+    return root.parent / f".{root.name}.shards" / f"shard-{index:02d}"
+
+
+def _worker(cfg: RecordConfig, root: str, repo_id: str, episode_ids: list[int], queue, threads: int) -> dict:
+    # N workers share the cores: software GL, the video encoders and BLAS each get a share,
+    # not a thread per core each (which would make N workers slower than one).
+    for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(threads)
+    import cgtl_lr  # noqa: F401  (GL backend in the fresh process)
+
+    return record_episodes(cfg, Path(root), repo_id, episode_ids, progress=queue.put, encoder_threads=threads)
+
+
+def shard_episodes_done(cfg: RecordConfig, root: Path) -> int:
+    """Episodes the shards of an interrupted sharded recording already hold."""
+    return sum(make_writer(cfg, shard_root(root, i), cfg.dataset.repo_id).recorded_episodes()
+               for i in range(cfg.workers))
+
+
+def record_sharded(cfg: RecordConfig, root: Path, episode_ids: list[int],
+                   progress: Callable[[dict], None]) -> dict:
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    if (root / "meta" / "info.json").exists():
+        raise RecordingError(
+            f"dataset.root: {root} holds a merged dataset already; resume a sharded recording "
+            f"before its merge, or record the missing episodes with --workers=1")
+    shards = [shard_root(root, i) for i in range(cfg.workers)]
+    assignments = [episode_ids[i::cfg.workers] for i in range(cfg.workers)]
+    ctx = mp.get_context("spawn")  # a fresh process per worker: own GL context, own MuJoCo
+    with ctx.Manager() as manager, ctx.Pool(cfg.workers) as pool:
+        queue = manager.Queue()
+        threads = max(1, (os.cpu_count() or 1) // cfg.workers)
+        jobs = [pool.apply_async(_worker, (cfg, str(s), f"{cfg.dataset.repo_id}_shard{i}", ids, queue, threads))
+                for i, (s, ids) in enumerate(zip(shards, assignments)) if ids]
+        while not all(j.ready() for j in jobs):
+            while not queue.empty():
+                progress(queue.get())
+            time.sleep(0.05)
+        while not queue.empty():
+            progress(queue.get())
+        results = [j.get() for j in jobs]  # re-raises a worker's error here
+    used = [s for s, ids in zip(shards, assignments) if ids]
+    quiet_video_encoders()
+    aggregate_datasets(repo_ids=[f"{cfg.dataset.repo_id}_shard{i}" for i in range(len(used))],
+                       aggr_repo_id=cfg.dataset.repo_id, roots=used, aggr_root=root)
+    for extra in (S.OBJECTS_FILE, S.CELL_FILE):  # our metadata, which aggregation does not know
+        if (used[0] / extra).exists():
+            shutil.copy(used[0] / extra, root / extra)
+    shutil.rmtree(used[0].parent, ignore_errors=True)
+    return {k: sum(r[k] for r in results) for k in results[0]}

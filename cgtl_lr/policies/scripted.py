@@ -67,19 +67,35 @@ def finger_clearance(height: np.ndarray, pixel, angle: float, resolution: float,
 
 
 class HeuristicPolicy:
-    """Random object, grasp at its middle with the fingers closing across its long axis."""
+    """Random object, grasp at its middle with the fingers closing across its long axis.
+
+    For recording data a learner can rank grasps from, it can explore around its choice:
+    `explore_random` is the share of grasps at a uniformly random pixel of the chosen object
+    with a random rotation, `explore_rotation` the share of the others at a random rotation,
+    and `explore_jitter_px` more pixel jitter around the object's middle. All 0: the paper's
+    heuristic, unchanged.
+    """
 
     name = "heuristic"
 
     def __init__(self, rotations: int = 18, jitter_px: float = 4.0, seed: int | None = None,
                  resolution: float = 0.28 / 224, grasp_depth: float = 0.03,
-                 open_width: float = 0.085):
+                 open_width: float = 0.085, explore_random: float = 0.0, explore_rotation: float = 0.0,
+                 explore_jitter_px: float = 0.0):
+        for name, share in (("explore_random", explore_random), ("explore_rotation", explore_rotation)):
+            if not 0.0 <= share <= 1.0:
+                raise ValueError(f"policy.{name}: expected a share in [0, 1], got {share!r}")
+        if not explore_jitter_px >= 0.0:
+            raise ValueError(f"policy.explore_jitter_px: expected pixels >= 0, got {explore_jitter_px!r}")
         self.rotations = rotations
         self.jitter_px = jitter_px
         self.rng = np.random.default_rng(seed)
         self.resolution = resolution  # metres per heightmap pixel
         self.grasp_depth = grasp_depth  # fingertips go this far below the local top
         self.open_width = open_width
+        self.explore_random = explore_random
+        self.explore_rotation = explore_rotation
+        self.explore_jitter_px = explore_jitter_px
 
     def reset(self, seed: int | None = None) -> None:
         if seed is not None:
@@ -92,10 +108,17 @@ class HeuristicPolicy:
             return GraspDecision((size // 2, size // 2), 0)
         label, _, _ = regions[int(self.rng.integers(len(regions)))]
         ys, xs = np.nonzero(labels == label)
+        if self.explore_random > 0 and self.rng.random() < self.explore_random:
+            i = int(self.rng.integers(len(xs)))
+            return GraspDecision((int(xs[i]), int(ys[i])), int(self.rng.integers(self.rotations)))
         # Grasp near the region's middle: the closest region pixel to its centroid, jittered.
         centre = np.array([xs.mean(), ys.mean()]) + self.rng.normal(0, self.jitter_px, 2)
+        if self.explore_jitter_px > 0:
+            centre += self.rng.normal(0, self.explore_jitter_px, 2)
         nearest = int(np.argmin((xs - centre[0]) ** 2 + (ys - centre[1]) ** 2))
         u, v = int(xs[nearest]), int(ys[nearest])
+        if self.explore_rotation > 0 and self.rng.random() < self.explore_rotation:
+            return GraspDecision((u, v), int(self.rng.integers(self.rotations)))
         closing = principal_angle(ys, xs) + np.pi / 2  # fingers close across the long axis
         step = np.pi / self.rotations
         preferred = int(np.round((closing % np.pi) / step)) % self.rotations

@@ -1,0 +1,148 @@
+"""G-Net as a small fully convolutional network applied to rotated heightmaps.
+
+One network scores grasps for ONE gripper orientation: the heightmap is resampled so the
+fingers close along the image's x axis, the network gives a Q value per pixel, and the map is
+rotated back. The 18 rotations of Q_g are the same network on 18 rotated copies of the input
+(TossingBot / Transporter Nets style), so what it learns about one orientation holds for every
+orientation: a rotated scene gives the rotated Q_g (rotation equivariance), and every recorded
+grasp teaches all orientations at once.
+
+Geometry (heightmap pixel (u, v) = (column, row), v growing with -y): rotation i closes the
+fingers along the world angle phi_i = pi i / R, the image direction (cos phi, -sin phi). The
+network works at `resolution` pixels across the bin (112: 2.5 mm a pixel); its receptive field
+(about 70 pixels, 17 cm) covers the open gripper (8.5 cm) and its neighbourhood.
+
+Training needs Q only at the executed grasp: `q_at` resamples a small rotated patch around each
+grasp pixel (what the network sees of that grasp at inference) and reads the centre, far
+cheaper than the whole map.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+
+def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation),
+                         nn.GroupNorm(4, cout), nn.ReLU(inplace=True))
+
+
+class OrientedGraspFCN(nn.Module):
+    """Per-pixel grasp logits for fingers closing along the image x axis.
+
+    in: (B, C, S, S) rotated heightmap channels and (B, 2) target; out: (B, 1, S, S) logits
+    and the bottleneck features (B, F, S/4, S/4).
+    """
+
+    def __init__(self, in_channels: int, width: int = 32, target_channels: int = 2):
+        super().__init__()
+        w = width
+        self.stem = nn.Sequential(conv(in_channels, w // 2), conv(w // 2, w // 2))
+        self.down1 = nn.Sequential(conv(w // 2, w, stride=2), conv(w, w))
+        self.down2 = nn.Sequential(conv(w, 2 * w, stride=2), conv(2 * w, 2 * w),
+                                   conv(2 * w, 2 * w, dilation=2), conv(2 * w, 2 * w, dilation=4))
+        self.target = nn.Linear(target_channels, 2 * w)  # the throw target joins the bottleneck
+        self.fuse = conv(2 * w, 2 * w)
+        self.up1 = conv(2 * w + w, w)
+        self.up2 = conv(w + w // 2, w // 2)
+        self.head = nn.Conv2d(w // 2, 1, 1)
+        self.feature_channels = 2 * w
+
+    def forward(self, x: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
+        s0 = self.stem(x)
+        s1 = self.down1(s0)
+        s2 = self.down2(s1)
+        z = self.fuse(s2 + self.target(target_xy)[:, :, None, None])
+        y = F.interpolate(z, size=s1.shape[-2:], mode="bilinear", align_corners=False)
+        y = self.up1(torch.cat([y, s1], dim=1))
+        y = F.interpolate(y, size=s0.shape[-2:], mode="bilinear", align_corners=False)
+        y = self.up2(torch.cat([y, s0], dim=1))
+        return self.head(y), z
+
+
+def rotation_thetas(angles: Tensor, scale: float = 1.0, centre: Tensor | None = None) -> Tensor:
+    """affine_grid matrices (N, 2, 3) sampling a grid whose x axis is the image direction
+    (cos a, -sin a), `scale` times the input's extent, around `centre` (N, 2) in normalised
+    coordinates (default: the image centre)."""
+    c, s = torch.cos(angles), torch.sin(angles)
+    theta = torch.stack([torch.stack([c, s], dim=-1), torch.stack([-s, c], dim=-1)], dim=-2) * scale
+    t = torch.zeros(len(angles), 2, 1, dtype=angles.dtype, device=angles.device) if centre is None \
+        else centre[..., None]
+    return torch.cat([theta, t], dim=-1)
+
+
+class RotatedGraspNet(nn.Module):
+    """Q_g for R rotations from one oriented FCN (see the module docstring).
+
+    Q = q_max * sigmoid(logit): values in [0, q_max], q_max the largest return a grasp can
+    have (the learner's reward scale); `logits` gives the raw values for a BCE loss.
+    """
+
+    def __init__(self, rotations: int, resolution: int = 112, width: int = 32, use_color: bool = False,
+                 depth_scale: float = 0.05, q_max: float = 1.0, patch: int = 63):
+        super().__init__()
+        self.rotations = rotations
+        self.resolution = resolution
+        self.use_color = use_color
+        self.depth_scale = depth_scale
+        self.patch = patch  # odd: the grasp pixel is the patch's centre pixel
+        self.register_buffer("q_max", torch.tensor(float(q_max)), persistent=True)
+        self.fcn = OrientedGraspFCN(1 + (3 if use_color else 0), width)
+        self.feature_channels = self.fcn.feature_channels
+
+    def angles(self, device) -> Tensor:
+        return torch.arange(self.rotations, device=device, dtype=torch.float32) * (math.pi / self.rotations)
+
+    def inputs(self, color: Tensor, depth: Tensor) -> Tensor:
+        x = depth / self.depth_scale
+        return torch.cat([x, color], dim=1) if self.use_color else x
+
+    # ------------------------------------------------------------------ the whole map
+    def logits(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
+        """Logits (B, R, H, W) at the input's resolution, and rotation 0's features."""
+        b, _, h, w = depth.shape
+        x = self.inputs(color, depth)
+        angles = self.angles(depth.device)
+        r = len(angles)
+        grid = F.affine_grid(rotation_thetas(angles), (r, 1, self.resolution, self.resolution),
+                             align_corners=False)
+        rotated = F.grid_sample(x.repeat_interleave(r, dim=0), grid.repeat(b, 1, 1, 1),
+                                mode="bilinear", padding_mode="zeros", align_corners=False)
+        out, features = self.fcn(rotated, target_xy.repeat_interleave(r, dim=0))
+        back = F.affine_grid(rotation_thetas(-angles), (r, 1, h, w), align_corners=False)
+        # grid_sample's zero padding would read "logit 0" outside the rotated view: pad with
+        # a very low logit instead (a grasp the network never saw is no grasp)
+        low = -20.0
+        q = F.grid_sample(out - low, back.repeat(b, 1, 1, 1), mode="bilinear", padding_mode="zeros",
+                          align_corners=False) + low
+        return q.view(b, r, h, w), features.view(b, r, *features.shape[1:])[:, 0]
+
+    def forward(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """(Q_g (B, R, H, W), image features G_u (B, F, h, w), G_p None)."""
+        logits, features = self.logits(color, depth, target_xy)
+        return self.q_max * torch.sigmoid(logits), features, None
+
+    # ------------------------------------------------------------------ one grasp each
+    def patch_logits(self, color: Tensor, depth: Tensor, target_xy: Tensor, pixel: Tensor,
+                     angle: Tensor) -> Tensor:
+        """Logit of grasps (B,) at `pixel` (B, 2) = (u, v) of the input with the fingers closing
+        along world angle `angle` (B,), from the rotated patch the network sees there."""
+        _, _, h, w = depth.shape
+        centre = torch.stack([(2 * pixel[:, 0].float() + 1) / w - 1, (2 * pixel[:, 1].float() + 1) / h - 1], dim=1)
+        scale = self.patch / self.resolution
+        grid = F.affine_grid(rotation_thetas(angle.float(), scale, centre), (len(angle), 1, self.patch, self.patch),
+                             align_corners=False)
+        crops = F.grid_sample(self.inputs(color, depth), grid, mode="bilinear", padding_mode="zeros",
+                              align_corners=False)
+        out, _ = self.fcn(crops, target_xy)
+        c = self.patch // 2
+        return out[:, 0, c, c]
+
+    def q_at(self, color: Tensor, depth: Tensor, target_xy: Tensor, action: Tensor) -> Tensor:
+        """Q of executed grasps, action (B, 3) = (u, v, rotation)."""
+        angle = action[:, 2].float() * (math.pi / self.rotations)
+        return self.q_max * torch.sigmoid(self.patch_logits(color, depth, target_xy, action[:, :2], angle))

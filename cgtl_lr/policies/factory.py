@@ -8,6 +8,7 @@ from pathlib import Path
 
 from cgtl_lr.policies.base import GraspThrowPolicy
 from cgtl_lr.policies.scripted import HeuristicPolicy, RandomPolicy
+from cgtl_lr.sim.config import GraspConfig
 
 SCRIPTED = {"heuristic": HeuristicPolicy, "random": RandomPolicy}
 
@@ -29,7 +30,7 @@ def _trained_policy_classes() -> dict:
 
 
 def make_policy(policy_type: str = "heuristic", path: str | None = None, *, seed: int | None = None,
-                device: str = "cpu", rotations: int = 18) -> GraspThrowPolicy:
+                device: str = "cpu", rotations: int = GraspConfig.rotations) -> GraspThrowPolicy:
     if path:
         return load_trained_policy(path, device=device)
     if policy_type in SCRIPTED:

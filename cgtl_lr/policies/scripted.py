@@ -13,6 +13,7 @@ import numpy as np
 
 from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.base import GraspDecision, ThrowDecision
+from cgtl_lr.sim.config import BinConfig, CameraConfig, GraspConfig, GripperConfig
 
 
 def object_regions(height: np.ndarray, min_height: float = 0.004, min_area: int = 30):
@@ -71,9 +72,12 @@ class HeuristicPolicy:
 
     name = "heuristic"
 
-    def __init__(self, rotations: int = 18, jitter_px: float = 4.0, seed: int | None = None,
-                 resolution: float = 0.28 / 224, grasp_depth: float = 0.03,
-                 open_width: float = 0.085):
+    # The defaults are the cell's (cgtl_lr.sim.config); a scene that changes them passes its own.
+    def __init__(self, rotations: int = GraspConfig.rotations, jitter_px: float = 4.0,
+                 seed: int | None = None,
+                 resolution: float = BinConfig.inner_size / CameraConfig.heightmap_size,
+                 grasp_depth: float = GraspConfig.depth_below_surface,
+                 open_width: float = GripperConfig.open_width):
         self.rotations = rotations
         self.jitter_px = jitter_px
         self.rng = np.random.default_rng(seed)

@@ -34,7 +34,7 @@ def picture_and_video(cfg: RecordConfig, out: Path) -> None:
     """cell.png and throw.mp4 from one heuristic grasp-throw in the demo's cell."""
     sim = GraspThrowSimulator(cfg.scene)
     sim.reset(seed=cfg.seed)
-    policy = HeuristicPolicy(seed=cfg.seed)
+    policy = HeuristicPolicy(rotations=cfg.scene.grasp.rotations, seed=cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     before = sim.observe()
     for _ in range(6):  # a few tries to get something in the hand

@@ -1,15 +1,7 @@
 # ARE-Net / offline training data (paper Section III-D): heuristic grasps of the seen objects,
-# thrown with the ideal projectile toward random compartments. 40 bin sessions of 8 objects.
+# thrown with the ideal projectile toward random compartments. 40 bin sessions of 8 objects,
+# recorded as local/sim_seen into outputs/datasets/local/sim_seen (RecordConfig's defaults,
+# cgtl_lr/recorders/config.py, with what is set here).
 dataset:
-  repo_id: local/sim_seen
-  root: outputs/datasets/local/sim_seen
   num_episodes: 40
-episode:
-  max_attempts: 30
-scene:
-  objects: seen
-  num_objects: 8
-policy:
-  type: heuristic
-seed: 0
 workers: 2

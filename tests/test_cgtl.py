@@ -79,7 +79,7 @@ def test_conservative_gap_is_logsumexp_over_allowed_actions_minus_the_data_actio
 def test_cql_term_adds_alpha_times_the_gap_to_both_losses():
     policy = small_policy("cgtl")
     batch = one_transition_batch(reward=1.0)
-    plain = DoubleDQN(policy, DoubleDQNConfig(batch_size=1))
+    plain = DoubleDQN(policy, DoubleDQNConfig(batch_size=1, cql_alpha=0.0))
     conservative = DoubleDQN(policy, DoubleDQNConfig(batch_size=1, cql_alpha=0.5))
     conservative.target_gnet.load_state_dict(plain.target_gnet.state_dict())
     for name in ("grasp", "throw"):
@@ -111,6 +111,26 @@ def test_throw_performance_grows_as_the_landing_gets_closer():
     cfg = RewardConfig()
     r = [throw_performance(d, cfg) for d in (0.2, 0.1, 0.05, 0.01, 0.0)]
     assert r == sorted(r) and r[-1] == 1.0 and 0 < r[0] < 0.02
+
+
+def test_replay_rewards_are_the_methods_reward_config():
+    from cgtl_lr.learning.cgtl_training import AgentBuffers
+
+    obs = observation()
+    attempt = {"color": obs["color"], "depth": obs["depth"][..., 0], "target": obs["target"], "mass": 0.05,
+               "mask": obs["grasp_mask"], "action": np.array([100, 100, 3, 1.2]), "valid": True,
+               "grasp_success": True, "thrown": True, "done": True, "landing_error": 0.05,
+               "compensation_index": 6}
+    rewards = {}
+    for kind, reward in (("cgtl", None), ("cgtl_minus", None), ("cgtl", RewardConfig(distance_scale=0.1))):
+        cfg = METHOD_CONFIGS[kind](**SMALL, **({"reward": reward} if reward else {}))
+        buffers = AgentBuffers(1, 224, 0, "cpu")
+        buffers.add_attempt(attempt, cfg)
+        rewards[kind, cfg.reward.distance_scale] = (float(buffers.grasp.reward[0]), float(buffers.throw.reward[0]))
+    r_t = np.exp(-1.0)  # 5 cm at sigma = 5 cm
+    assert rewards["cgtl", 0.05] == pytest.approx((1.0 + r_t, r_t))
+    assert rewards["cgtl_minus", 0.05] == pytest.approx((1.0, r_t))  # r_g without r_t
+    assert rewards["cgtl", 0.1] == pytest.approx((1.0 + np.exp(-0.5), np.exp(-0.5)))
 
 
 def test_compensation_index_maps_recorded_speeds_to_bins():
@@ -157,6 +177,17 @@ def test_decisions_stay_on_objects_and_compose_the_throw_speed():
     assert throw.reference_speed > ipe.speed  # drag needs a faster throw than the ideal projectile
 
 
+def test_a_method_without_the_throw_term_keeps_it_out_through_save_and_load(tmp_path):
+    from lerobot.configs.policies import PreTrainedConfig
+
+    policy = small_policy("g_ltr")
+    policy.config.reward.distance_scale = 0.2
+    policy.save_pretrained(tmp_path / "ckpt")
+    loaded = PreTrainedConfig.from_pretrained(tmp_path / "ckpt")
+    assert type(loaded) is METHOD_CONFIGS["g_ltr"] and loaded == policy.config
+    assert not loaded.reward.include_throw and loaded.reward.distance_scale == 0.2
+
+
 def test_bad_config_names_the_field():
     with pytest.raises(ValueError, match="reference"):
         METHOD_CONFIGS["cgtl"](reference="magic")
@@ -167,13 +198,16 @@ def test_bad_config_names_the_field():
 def test_save_and_load_round_trip(tmp_path):
     from cgtl_lr.policies.factory import load_trained_policy
 
-    policy = small_policy("cgtl")
+    policy = small_policy("cgtl", reward=RewardConfig(throw_weight=0.5, distance_scale=0.1))
     with torch.no_grad():
         for p in policy.parameters():
             p.add_(0.01 * torch.randn_like(p))  # not the initial weights
     policy.save_pretrained(tmp_path / "ckpt")
     loaded = load_trained_policy(tmp_path / "ckpt")
-    assert type(loaded) is type(policy) and json.loads((tmp_path / "ckpt" / "config.json").read_text())["type"] == "cgtl"
+    saved = json.loads((tmp_path / "ckpt" / "config.json").read_text())
+    assert type(loaded) is type(policy) and saved["type"] == "cgtl"
+    assert saved["reward"] == {"grasp_reward": 1.0, "throw_weight": 0.5, "distance_scale": 0.1, "include_throw": True}
+    assert loaded.config == policy.config and type(loaded.config.reward) is RewardConfig
     for (k, a), b in zip(policy.state_dict().items(), loaded.state_dict().values()):
         assert torch.equal(a, b), k
     obs = observation(3)
@@ -204,7 +238,7 @@ def test_offline_training_ranks_successful_grasps_above_failed_ones(mixed_datase
     from cgtl_lr.datasets import schema as S
 
     cfg = CGTLTrainConfig(dataset=DatasetRef("local/mixed", str(mixed_dataset)), output_dir=str(tmp_path / "g"),
-                          algorithm=DoubleDQNConfig(batch_size=4, target_update_period=25),
+                          algorithm=DoubleDQNConfig(batch_size=4, target_update_period=25, cql_alpha=0.0),
                           offline_steps=240, online=OnlineConfig(attempts=0), checkpoint_every=1000,
                           log_every=1, progress=False)
     policy_cfg = METHOD_CONFIGS["g_ipe"](**SMALL, lr_decay=1.0)
@@ -232,7 +266,8 @@ def test_offline_training_ranks_successful_grasps_above_failed_ones(mixed_datase
 def _tiny_run(root, out, **kw) -> CGTLTrainConfig:
     return CGTLTrainConfig(
         dataset=DatasetRef("local/mixed", str(root)), output_dir=str(out),
-        algorithm=DoubleDQNConfig(batch_size=2, target_update_period=3, epsilon_decay_attempts=4),
+        algorithm=DoubleDQNConfig(batch_size=2, target_update_period=3, epsilon_decay_attempts=4,
+                                  cql_alpha=0.0),
         offline_steps=4, checkpoint_every=2, log_every=1, progress=False, seed=5,
         are_net=AreNetTrainConfig(steps=2, batch_size=2),
         online=OnlineConfig(attempts=3, max_attempts_per_session=2, scene=SceneConfig(num_objects=3)), **kw)
@@ -311,4 +346,4 @@ def test_recording_with_a_trained_checkpoint(tmp_path):
     thrown = a.column(S.THROWN).astype(bool).reshape(-1)
     v_c = a.column(S.COMPENSATION_SPEED).reshape(-1)[thrown]
     assert all(np.isclose(policy.config.compensation_values(), c).any() for c in v_c)  # MTC-Net's bins
-    assert (a.column(S.ACTION)[:, 2] < 18).all()
+    assert (a.column(S.ACTION)[:, 2] < policy.config.rotations).all()

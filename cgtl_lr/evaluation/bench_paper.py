@@ -4,9 +4,9 @@
 
 1. The offline data (`dataset`, recorded with recorders/<preset's recording>.yaml if missing).
 2. One ARE-Net for every method (the same budget and seed; or `are_net_path`).
-3. Each method of Table I and the Table IV ablations trained with `cgtl-train`'s code from its
-   policies/<method>.yaml, the budget overridden by the preset: the same offline updates,
-   online attempts and seed for all.
+3. Each method of Table I and the Table IV ablations trained with `cgtl-train`'s code from
+   policies/cgtl.yaml and `--policy.type=<method>`, with the preset's budget: the same offline
+   updates, online attempts and seed for all.
 4. Each trained method, and the heuristic (no training), evaluated with `cgtl-eval`'s code on
    the seen, unseen and new-position splits (and the far position for the far study).
 5. tables.md and table_*.csv in the paper's layout beside its numbers; figures: online
@@ -29,21 +29,35 @@ from pathlib import Path
 
 import numpy as np
 
+from cgtl_lr.evaluation.runner import EvalSettings
 from cgtl_lr.evaluation.tables import TABLE_I_III_METHODS, ABLATION_METHODS, tsr_ordering, write_tables
 
 logger = logging.getLogger(__name__)
 
 ALL_METHODS = TABLE_I_III_METHODS + [m for m in ABLATION_METHODS if m not in TABLE_I_III_METHODS]
 
+# What a preset changes of the training defaults (`training_defaults`).
 PRESETS = {
-    # 2-core CPU, under 2 hours: the cell's default ResNet-18 at 224 px, a short schedule
-    # (about 10 min a method with the CQL term and the depth shortcut; README).
-    "reduced": {"recording": "sim_seen", "are_net_steps": 300, "offline_steps": 300,
-                "online_attempts": 100, "backbone": "resnet18", "device": "cpu"},
+    # 2-core CPU, under 2 hours: the defaults (ResNet-18 at 224 px on the CPU, ARE-Net 300
+    # steps on sim_seen, 300 offline updates) with half the online attempts (about 10 min a
+    # method with the CQL term and the depth shortcut; README).
+    "reduced": {"online_attempts": 100},
     # The paper's budget (III-D): >= 1,000 ARE-Net samples, 2,000 training attempts, ResNet-50.
     "full": {"recording": "sim_seen_full", "are_net_steps": 3000, "offline_steps": 2000,
              "online_attempts": 2000, "backbone": "resnet50", "device": "cuda"},
 }
+
+
+def training_defaults() -> dict:
+    """The budget `cgtl-train --config policies/cgtl.yaml` runs with: the defaults of its
+    config dataclasses, and recorders/sim_seen.yaml, which records their offline data."""
+    from cgtl_lr.learning.cgtl_training import CGTLTrainConfig
+    from cgtl_lr.policies.cgtl import CGTLConfig
+
+    train, policy = CGTLTrainConfig(), CGTLConfig()
+    return {"recording": "sim_seen", "are_net_steps": train.are_net.steps,
+            "offline_steps": train.offline_steps, "online_attempts": train.online.attempts,
+            "backbone": policy.backbone, "device": policy.device}
 
 
 @dataclass
@@ -51,8 +65,9 @@ class BenchPaperConfig:
     preset: str = "reduced"
     methods: list[str] = field(default_factory=lambda: list(ALL_METHODS))
     splits: list[str] = field(default_factory=lambda: ["seen", "unseen", "new_position"])
-    rounds: int = 3
-    attempts: int = 20  # per round (paper: 3 rounds of 20)
+    # cgtl-eval's defaults (the paper's 3 rounds of 20 attempts on each split)
+    rounds: int = EvalSettings.rounds
+    attempts: int = EvalSettings.attempts  # per round
     far_study: bool = True  # also evaluate on the far position and compare grasp offsets
     output_dir: str = "outputs/bench_paper"
     are_net_path: str | None = None  # reuse an ARE-Net checkpoint instead of training one
@@ -70,7 +85,7 @@ class BenchPaperConfig:
     def budget(self) -> dict:
         if self.preset not in PRESETS:
             raise ValueError(f"preset: expected one of {list(PRESETS)}, got {self.preset!r}")
-        budget = dict(PRESETS[self.preset])
+        budget = {**training_defaults(), **PRESETS[self.preset]}
         for key in ("offline_steps", "online_attempts", "are_net_steps", "backbone", "device"):
             if getattr(self, key) is not None:
                 budget[key] = getattr(self, key)
@@ -130,26 +145,34 @@ def ensure_are_net(cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path
     return str(ckpt)
 
 
-def train_method(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path,
-                 are_net: str, out: Path) -> Path:
-    """Train one method from its policies/<method>.yaml with the preset's budget."""
-    import draccus
+def train_args(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path,
+               are_net: str, run_dir: Path) -> list[str]:
+    """`cgtl-train`'s arguments for one method: policies/cgtl.yaml, the method's policy type and
+    the preset's budget."""
+    from cgtl_lr.paths import policies_root
 
-    import cgtl_lr.policies.cgtl  # noqa: F401  (registers the method types draccus parses)
-    from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline, train_cgtl
-    from cgtl_lr.paths import config_root
-
-    run_dir = out / "methods" / method
-    ckpt = run_dir / "checkpoints" / "last"
-    if (run_dir / "metrics.json").is_file():
-        return ckpt
-    args = [f"--config_path={config_root() / 'policies' / f'{method}.yaml'}",
+    return [f"--config_path={policies_root() / 'cgtl.yaml'}", f"--policy.type={method}",
             f"--dataset.repo_id={repo_id}", f"--dataset.root={root}", f"--output_dir={run_dir}",
             f"--offline_steps={budget['offline_steps']}", f"--online.attempts={budget['online_attempts']}",
             f"--policy.backbone={budget['backbone']}", f"--policy.are_backbone={budget['backbone']}",
             f"--policy.are_net_path={are_net}", f"--policy.device={budget['device']}",
             f"--seed={cfg.seed}", f"--progress={str(cfg.progress).lower()}",
             "--resume=true"]  # a killed bench continues this method's run where it stopped
+
+
+def train_method(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path,
+                 are_net: str, out: Path) -> Path:
+    """Train one method (policies/cgtl.yaml, `--policy.type=<method>`) with the preset's budget."""
+    import draccus
+
+    import cgtl_lr.policies.cgtl  # noqa: F401  (registers the method types draccus parses)
+    from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline, train_cgtl
+
+    run_dir = out / "methods" / method
+    ckpt = run_dir / "checkpoints" / "last"
+    if (run_dir / "metrics.json").is_file():
+        return ckpt
+    args = train_args(method, cfg, budget, repo_id, root, are_net, run_dir)
     train_cfg = draccus.parse(config_class=CGTLTrainPipeline, args=args)
     print(f"training {method}: {budget['offline_steps']} offline updates, "
           f"{budget['online_attempts']} online attempts")
@@ -159,7 +182,7 @@ def train_method(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str,
 
 def evaluate_method(method: str, checkpoint: Path | None, split: str, cfg: BenchPaperConfig,
                     budget: dict, out: Path) -> dict:
-    from cgtl_lr.evaluation.runner import EvalConfig, EvalPolicyConfig, EvalSettings, evaluate
+    from cgtl_lr.evaluation.runner import EvalConfig, EvalPolicyConfig, evaluate
 
     eval_dir = out / "methods" / method / f"eval_{split}"
     if (eval_dir / "metrics.json").is_file():

@@ -30,7 +30,7 @@ import torch
 from lerobot.configs.policies import PreTrainedConfig
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performance
+from cgtl_lr.datasets.rewards import grasp_reward, throw_performance
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
 from cgtl_lr.learning.replay import AttemptStore, TransitionBuffer
@@ -45,25 +45,40 @@ FRAME_COLUMNS = [S.TARGET, S.MASS, S.ACTION, S.REFERENCE_SPEED, S.COMPENSATION_S
                  "complementary_info.release_height", "complementary_info.release_angle"]
 
 
+# Nested configs whose defaults differ from their class's have their own class: draccus builds a
+# partly overridden nested config (`--online.scene.objects=unseen`) from its class's defaults,
+# so the values of a default factory would be lost.
+@dataclass
+class OnlineSceneConfig(SceneConfig):
+    num_objects: int = 6  # objects in each online bin session
+
+
+@dataclass
+class AreNetFirstConfig(AreNetTrainConfig):
+    """The ARE-Net trained on the offline data first, when policy.are_net_path is not given."""
+
+    steps: int = 300
+
+
 @dataclass
 class OnlineConfig:
-    attempts: int = 100  # attempts in the simulator (whole bin sessions, so maybe a few more)
+    attempts: int = 200  # attempts in the simulator (whole bin sessions, so maybe a few more)
     updates_per_attempt: int = 1
     online_ratio: float = 0.5  # share of each batch drawn from online transitions
     max_attempts_per_session: int = 15
-    scene: SceneConfig = field(default_factory=lambda: SceneConfig(num_objects=6))
+    scene: OnlineSceneConfig = field(default_factory=OnlineSceneConfig)
     dataset_repo_id: str = "local/cgtl_online"  # where the online attempts are recorded
     dataset_root: str | None = None  # default: <output_dir>/online_dataset
 
 
 @dataclass
 class CGTLTrainConfig:
-    dataset: DatasetRef = field(default_factory=DatasetRef)  # the offline data
-    output_dir: str = "outputs/train/cgtl"
+    dataset: DatasetRef = field(default_factory=DatasetRef)  # the offline data (any valid dataset)
+    output_dir: str | None = None  # default: outputs/train/<policy.type>
     algorithm: DoubleDQNConfig = field(default_factory=DoubleDQNConfig)
     offline_steps: int = 300
     online: OnlineConfig = field(default_factory=OnlineConfig)
-    are_net: AreNetTrainConfig = field(default_factory=lambda: AreNetTrainConfig(steps=300))
+    are_net: AreNetFirstConfig = field(default_factory=AreNetFirstConfig)
     checkpoint_every: int = 100  # offline updates between checkpoints (online: every session)
     log_every: int = 10
     seed: int = 0
@@ -71,10 +86,14 @@ class CGTLTrainConfig:
     progress: bool = True
     max_replay_attempts: int = 12000  # capacity of the replay buffers (attempts)
 
+    def resolved_output_dir(self, policy_type: str) -> Path:
+        return Path(self.output_dir) if self.output_dir else Path("outputs") / "train" / policy_type
+
 
 @dataclass
 class CGTLTrainPipeline(CGTLTrainConfig):
-    """What `cgtl-train --config policies/<method>.yaml` parses: the training and the policy."""
+    """What `cgtl-train --config policies/cgtl.yaml [--policy.type=<method>]` parses: the
+    training and the policy."""
 
     policy: PreTrainedConfig | None = None
 
@@ -95,15 +114,12 @@ class AgentBuffers:
         if not a["valid"]:
             self._last_grasp_row = None
             return
-        rewards = RewardConfig(grasp_reward=policy_cfg.grasp_reward, throw_weight=policy_cfg.throw_weight,
-                               distance_scale=policy_cfg.distance_scale,
-                               include_throw=policy_cfg.throw_in_grasp_reward)
         i = self.store.add(a["color"], a["depth"], a["target"], a["mass"], a.get("mask"))
         if self._last_grasp_row is not None:  # the previous attempt of this session leads here
             self.grasp.set_next_state(self._last_grasp_row, i)
             self._last_grasp_row = None
-        r_t = throw_performance(a["landing_error"], rewards) if a["thrown"] else 0.0
-        r_g = grasp_reward(a["grasp_success"], r_t, rewards)
+        r_t = throw_performance(a["landing_error"], policy_cfg.reward) if a["thrown"] else 0.0
+        r_g = grasp_reward(a["grasp_success"], r_t, policy_cfg.reward)
         u, v, rotation = int(a["action"][0]), int(a["action"][1]), int(a["action"][2])
         if learn_grasp:
             self.grasp.add(i, (rotation, v, u), r_g, -1, bool(a["done"]))
@@ -341,7 +357,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     from cgtl_lr.recorders.recorder import ShardRecorder, episode_seed, quiet_video_encoders
     from cgtl_lr.sim.env import GraspThrowEnv
 
-    out = Path(cfg.output_dir)
+    out = cfg.resolved_output_dir(policy_cfg.type)
     out.mkdir(parents=True, exist_ok=True)
     ckpt_dir = out / "checkpoints" / "last"
     resuming = cfg.resume and (ckpt_dir / "training_state.pt").exists()

@@ -8,7 +8,7 @@ The online network picks the next action, the target network values it (van Hass
 targets are copied from the online networks every `target_update_period` updates. The loss is
 the MSE of Eq. 13 or a Huber loss; Adam at 1e-3 with exponential decay and clipping (III-D).
 
-Optional conservative term (`cql_alpha` > 0; 0, the default, is the paper's plain Double DQN):
+A conservative term (`cql_alpha`, 0.5 by default; 0 gives the paper's plain Double DQN):
     loss += cql_alpha * (logsumexp_a Q(s, a) - Q(s, a_data))      (CQL(H), Kumar et al. 2020)
 over the allowed grasps (18 rotations x the bin's object pixels) or the K compensations at the
 grasp pixel. Only the executed action of a recorded attempt gets a TD target; the argmax over
@@ -37,7 +37,7 @@ from cgtl_lr.datasets import schema as S
 @RLAlgorithmConfig.register_subclass("double_dqn")
 @dataclass
 class DoubleDQNConfig(RLAlgorithmConfig):
-    gamma_grasp: float = 0.5  # paper: 1 within a bin session; see policies/cgtl.yaml
+    gamma_grasp: float = 0.5  # paper: 1 within a bin session; see policies/README.md
     gamma_throw: float = 0.0
     loss: str = "huber"  # "huber" or "mse" (Eq. 13)
     huber_delta: float = 1.0
@@ -49,7 +49,7 @@ class DoubleDQNConfig(RLAlgorithmConfig):
     epsilon_start: float = 0.3
     epsilon_end: float = 0.05
     epsilon_decay_attempts: int = 200
-    cql_alpha: float = 0.0  # weight of the conservative term (0: the paper's Double DQN)
+    cql_alpha: float = 0.5  # weight of the conservative term (0: the paper's Double DQN)
 
     @classmethod
     def from_policy_config(cls, policy_cfg) -> "DoubleDQNConfig":

@@ -1,13 +1,14 @@
 """cgtl-train: train a policy config from a recorded grasp-throw dataset.
 
     cgtl-train --config policies/are_net.yaml [--dataset.repo_id=local/sim_seen] [--steps=N]
-    cgtl-train --config policies/cgtl.yaml [--offline_steps=N] [--online.attempts=N]
-               [--policy.are_net_path=outputs/train/are_net/checkpoints/last]
+    cgtl-train --config policies/cgtl.yaml [--policy.type=g_ipe] [--offline_steps=N]
+               [--online.attempts=N] [--policy.are_net_path=outputs/train/are_net/checkpoints/last]
                [--policy.device=cuda] [--resume=true] [--output_dir=DIR]
 
-The policy type (`policy.type` in the file or `--policy.type=`) picks the trainer: `are_net`
-trains ARE-Net alone; every CGTL-family type (cgtl, cgtl_i, cgtl_minus, g_ltr, g_ipe, rpgt,
-cgtl_1 ... cgtl_4) runs ARE-Net (loaded or trained), then Double DQN offline and online.
+The policy type (`--policy.type=`, or else `policy.type` in the file) picks the trainer:
+`are_net` trains ARE-Net alone; every CGTL-family type (cgtl, cgtl_i, cgtl_minus, g_ltr, g_ipe,
+rpgt, cgtl_1 ... cgtl_4) runs ARE-Net (loaded or trained), then Double DQN offline and online.
+The run goes to outputs/train/<policy.type> unless `--output_dir` is given.
 """
 
 from __future__ import annotations
@@ -49,21 +50,41 @@ def normalise_args(argv: list[str]) -> list[str]:
     return out
 
 
+def _flag_value(argv: list[str], flag: str) -> str | None:
+    """The value of the last `--flag=VALUE` or `--flag VALUE` (as draccus reads it), or None."""
+    value = None
+    for i, arg in enumerate(argv):
+        if arg.startswith(flag + "="):
+            value = arg.split("=", 1)[1]
+        elif arg == flag and i + 1 < len(argv):
+            value = argv[i + 1]
+    return value
+
+
 def policy_type(argv: list[str]) -> str | None:
-    """The policy type the command line names, or else its config file."""
+    """The policy type the command line names (`--policy.type=`), or else its config file's."""
     import yaml
 
-    for arg in argv:
-        if arg.startswith("--policy.type="):
-            return arg.split("=", 1)[1]
-    for arg in argv:
-        if arg.startswith("--config_path="):
-            path = Path(arg.split("=", 1)[1])
-            if not path.is_file():
-                raise FileNotFoundError(f"--config: no such file: {path}")
-            data = yaml.safe_load(path.read_text()) or {}
-            return (data.get("policy") or {}).get("type")
-    return None
+    kind = _flag_value(argv, "--policy.type")
+    if kind is not None:
+        return kind
+    config = _flag_value(argv, "--config_path")
+    if config is None:
+        return None
+    path = Path(config)
+    if not path.is_file():
+        raise FileNotFoundError(f"--config: no such file: {path}")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--config: {path} is not valid YAML ({exc.__class__.__name__})") from None
+    policy = data.get("policy") if isinstance(data, dict) else None
+    return policy.get("type") if isinstance(policy, dict) else None
+
+
+def config_class(kind: str) -> type:
+    """What `cgtl-train` parses for a policy type: ARE-Net's trainer or the CGTL family's."""
+    return AreNetTrain if kind == "are_net" else CGTLTrain
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = normalise_args(list(sys.argv[1:] if argv is None else argv))
     try:
         kind = policy_type(argv)
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, ValueError) as exc:
         print(f"cgtl-train: {exc}", file=sys.stderr)
         return 2
     from cgtl_lr.policies.cgtl import METHOD_CONFIGS
@@ -82,10 +103,9 @@ def main(argv: list[str] | None = None) -> int:
               f"--policy.type=...), got {kind!r}", file=sys.stderr)
         return 2
     try:
+        cfg = draccus.parse(config_class=config_class(kind), args=argv)
         if kind == "are_net":
-            cfg = draccus.parse(config_class=AreNetTrain, args=argv)
             return report_are_net(cfg, train_are_net(cfg, cfg.policy))
-        cfg = draccus.parse(config_class=CGTLTrain, args=argv)
         return report_cgtl(train_cgtl(cfg, cfg.policy))
     except (ValueError, FileNotFoundError, KeyError) as exc:
         print(f"cgtl-train: {exc}", file=sys.stderr)

@@ -15,7 +15,9 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 
 from cgtl_lr.datasets import schema as S
+from cgtl_lr.datasets.rewards import RewardConfig
 from cgtl_lr.policies.config_common import SingleStepAdamPolicy
+from cgtl_lr.sim.config import GraspConfig
 
 REFERENCES = ("ltr", "ipe", "none")
 
@@ -29,9 +31,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # --- networks (paper Figs. 3-4) -------------------------------------------------------
     backbone: str = "resnet18"  # the paper's is resnet50; resnet18 is the CPU default
     pretrained_backbone_weights: str | None = None  # a local torchvision state-dict file
-    encoder_resolution: int = 224  # heightmaps are resized to this for the encoders
+    encoder_resolution: int = 224  # heightmaps are resized to this for the encoders (224: G_u is 7 x 7)
     image_size: int = 224  # heightmap size; Q_g and Q_t come out at this resolution
-    rotations: int = 18  # channels of Q_g, phi_i = i * 180 / rotations degrees
+    rotations: int = GraspConfig.rotations  # channels of Q_g: the cell's grasp angles
     fusion_channels: int = 128
     # The depth heightmap joins G-Net's decoder at its 4x grid (not in the paper: a random-init
     # encoder on a CPU budget does not learn where the objects are; policies/README.md).
@@ -40,7 +42,7 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # --- the throw agent ------------------------------------------------------------------
     reference: str = "ltr"  # v_r from: ltr (ARE-Net + PE-AD) | ipe (ideal projectile) | none
     compensation: bool = True  # MTC-Net adds v_c (False: ||v|| = v_r)
-    compensation_bins: int = 13  # discrete v_c values Q_t scores, evenly spaced
+    compensation_bins: int = 13  # discrete v_c values Q_t scores, evenly spaced (0.05 m/s apart)
     compensation_range: float = 0.3  # m/s: v_c in [-range, +range]
     speed_range: tuple[float, float] = (0.6, 2.4)  # m/s: the bins with reference none (v = v_c)
     mtc_uses_mass: bool = True
@@ -48,11 +50,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     mtc_uses_are_features: bool = True  # ARE-Net's image features k_u into MTC-Net
     shared_encoders: bool = True  # MTC-Net reuses G-Net's (frozen) encoders; False: CGTL-I
 
-    # --- rewards (Eqs. 14-15) -------------------------------------------------------------
-    grasp_reward: float = 1.0  # r_0
-    throw_weight: float = 1.0  # weight of r_t inside r_g
-    throw_in_grasp_reward: bool = True  # False: CGTL-minus, G-LTR, G-IPE, RPGT
-    distance_scale: float = 0.05  # sigma of r_t = exp(-d / sigma) [m]
+    # --- rewards (Eqs. 14-15): the recorder's RewardConfig, applied to each recorded attempt --
+    # e.g. --policy.reward.distance_scale=0.1; --policy.reward.include_throw=false: no r_t in r_g
+    reward: RewardConfig = field(default_factory=RewardConfig)
 
     # --- learning -------------------------------------------------------------------------
     grasp_learning_online: bool = True  # False: RPGT's grasping, trained from heuristic data only
@@ -61,9 +61,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     are_encoder_resolution: int = 224
     min_grasp_height: float = 0.003  # m: the grasp agent only picks pixels above the bin floor
     optimizer_lr: float = 1e-3
-    lr_decay: float = 0.9995
+    lr_decay: float = 0.9995  # per update
     grad_clip_norm: float = 1.0
-    device: str | None = "cpu"
+    device: str | None = "cpu"  # cuda on a GPU machine
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {"VISUAL": NormalizationMode.IDENTITY,
@@ -105,6 +105,17 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
                 raise ValueError(f"{self.type} input_features: expected {key}")
 
 
+@dataclass
+class GraspOnlyRewardConfig(RewardConfig):
+    """The rewards of the methods whose r_g is r_0 alone: the throw's performance is not in it.
+
+    Its own class, not RewardConfig(include_throw=False) from a default factory: draccus builds
+    a partly overridden nested config (`--policy.reward.distance_scale=0.1`) from its class's
+    defaults, so a factory's values would be lost."""
+
+    include_throw: bool = False
+
+
 # Table I-III baselines and variants (paper IV-B), then the Table IV ablations (which of v_r,
 # the mass and Q_g MTC-Net gets). Each only changes defaults of CGTLConfig.
 @PreTrainedConfig.register_subclass("cgtl_i")
@@ -120,7 +131,7 @@ class CGTLIConfig(CGTLConfig):
 class CGTLMinusConfig(CGTLConfig):
     """CGTL-minus: no throw performance in the grasp reward, no Q_g into MTC-Net."""
 
-    throw_in_grasp_reward: bool = False
+    reward: GraspOnlyRewardConfig = field(default_factory=GraspOnlyRewardConfig)
     mtc_uses_grasp_affordance: bool = False
 
 
@@ -129,7 +140,7 @@ class CGTLMinusConfig(CGTLConfig):
 class GLTRConfig(CGTLConfig):
     """G-LTR: G-Net and the learning-based throw reference, no compensation."""
 
-    throw_in_grasp_reward: bool = False
+    reward: GraspOnlyRewardConfig = field(default_factory=GraspOnlyRewardConfig)
     compensation: bool = False
 
 
@@ -138,7 +149,7 @@ class GLTRConfig(CGTLConfig):
 class GIPEConfig(CGTLConfig):
     """G-IPE: G-Net and the ideal projectile."""
 
-    throw_in_grasp_reward: bool = False
+    reward: GraspOnlyRewardConfig = field(default_factory=GraspOnlyRewardConfig)
     compensation: bool = False
     reference: str = "ipe"
 
@@ -150,7 +161,7 @@ class RPGTConfig(CGTLConfig):
     visual features only; grasping trained from the heuristic's recordings, not online."""
 
     reference: str = "ipe"
-    throw_in_grasp_reward: bool = False
+    reward: GraspOnlyRewardConfig = field(default_factory=GraspOnlyRewardConfig)
     mtc_uses_mass: bool = False
     mtc_uses_grasp_affordance: bool = False
     mtc_uses_are_features: bool = False

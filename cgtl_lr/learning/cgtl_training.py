@@ -30,7 +30,6 @@ import torch
 from lerobot.configs.policies import PreTrainedConfig
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.datasets.rewards import RewardConfig
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
 from cgtl_lr.learning.checkpoints import load_training_state, save_checkpoint, set_rng_state
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
@@ -48,25 +47,40 @@ FRAME_COLUMNS = [S.TARGET, S.MASS, S.ACTION, S.REFERENCE_SPEED, S.COMPENSATION_S
                  S.EXECUTED_SPEED, S.RELEASE_DISTANCE, S.RELEASE_HEIGHT, S.RELEASE_ANGLE]
 
 
+# Nested configs whose defaults differ from their class's have their own class: draccus builds a
+# partly overridden nested config (`--online.scene.objects=unseen`) from its class's defaults,
+# so the values of a default factory would be lost.
+@dataclass
+class OnlineSceneConfig(SceneConfig):
+    num_objects: int = 6  # objects in each online bin session
+
+
+@dataclass
+class AreNetFirstConfig(AreNetTrainConfig):
+    """The ARE-Net trained on the offline data first, when policy.are_net_path is not given."""
+
+    steps: int = 300
+
+
 @dataclass
 class OnlineConfig:
-    attempts: int = 100  # attempts in the simulator (whole bin sessions, so maybe a few more)
+    attempts: int = 200  # attempts in the simulator (whole bin sessions, so maybe a few more)
     updates_per_attempt: int = 1
     online_ratio: float = 0.5  # share of each batch drawn from online transitions
     max_attempts_per_session: int = 15
-    scene: SceneConfig = field(default_factory=lambda: SceneConfig(num_objects=6))
+    scene: OnlineSceneConfig = field(default_factory=OnlineSceneConfig)
     dataset_repo_id: str = "local/cgtl_online"  # where the online attempts are recorded
     dataset_root: str | None = None  # default: <output_dir>/online_dataset
 
 
 @dataclass
 class CGTLTrainConfig:
-    dataset: DatasetRef = field(default_factory=DatasetRef)  # the offline data
-    output_dir: str = "outputs/train/cgtl"
+    dataset: DatasetRef = field(default_factory=DatasetRef)  # the offline data (any valid dataset)
+    output_dir: str | None = None  # default: outputs/train/<policy.type>
     algorithm: DoubleDQNConfig = field(default_factory=DoubleDQNConfig)
     offline_steps: int = 300
     online: OnlineConfig = field(default_factory=OnlineConfig)
-    are_net: AreNetTrainConfig = field(default_factory=lambda: AreNetTrainConfig(steps=300))
+    are_net: AreNetFirstConfig = field(default_factory=AreNetFirstConfig)
     checkpoint_every: int = 100  # offline updates between checkpoints (online: every session)
     log_every: int = 10
     seed: int = 0
@@ -74,20 +88,19 @@ class CGTLTrainConfig:
     progress: bool = True
     max_replay_attempts: int = 12000  # capacity of the replay buffers (attempts)
 
+    def resolved_output_dir(self, policy_type: str) -> Path:
+        return Path(self.output_dir) if self.output_dir else Path("outputs") / "train" / policy_type
+
 
 @dataclass
 class CGTLTrainPipeline(CGTLTrainConfig):
-    """What `cgtl-train --config policies/<method>.yaml` parses: the training and the policy."""
+    """What `cgtl-train --config policies/cgtl.yaml [--policy.type=<method>]` parses: the
+    training and the policy."""
 
     policy: PreTrainedConfig | None = None
 
 
 # ----------------------------------------------------------------------------- data
-def method_rewards(policy_cfg) -> RewardConfig:
-    """The method's own rewards (Eqs. 14-15), recomputed from each attempt's landing error."""
-    return RewardConfig(grasp_reward=policy_cfg.grasp_reward, throw_weight=policy_cfg.throw_weight,
-                        distance_scale=policy_cfg.distance_scale,
-                        include_throw=policy_cfg.throw_in_grasp_reward)
 
 
 def compensation_index(policy_cfg, speed: float, reference: float) -> int:
@@ -117,7 +130,7 @@ def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device) -> AgentBu
     attempts = load_attempts(root, FRAME_COLUMNS, videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
     n = len(attempts)
     buffers = AgentBuffers(max(n, 1), attempts.images[S.COLOR].shape[1], cfg.seed, device)
-    rewards = method_rewards(policy.config)
+    rewards = policy.config.reward
     policy.eval()
     for r in range(n):
         attempt = frame_to_attempt(attempts.frame(r))
@@ -226,7 +239,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     from cgtl_lr.rollout import run_session
     from cgtl_lr.sim.env import GraspThrowEnv
 
-    out = Path(cfg.output_dir)
+    out = cfg.resolved_output_dir(policy_cfg.type)
     out.mkdir(parents=True, exist_ok=True)
     ckpt_dir = out / "checkpoints" / "last"
     resuming = cfg.resume and (ckpt_dir / "training_state.pt").exists()
@@ -242,7 +255,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     policy.to(device)
     policy.reset(cfg.seed)
     algo = DoubleDQN(policy, cfg.algorithm)
-    rewards = method_rewards(policy.config)
+    rewards = policy.config.reward
     (out / "train_config.json").write_text(json.dumps(jsonable(cfg), indent=1))
 
     root = cfg.dataset.resolved_root()

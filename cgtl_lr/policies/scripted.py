@@ -13,6 +13,7 @@ import numpy as np
 
 from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.base import GraspDecision, ThrowDecision
+from cgtl_lr.sim.config import BinConfig, CameraConfig, GraspConfig, GripperConfig
 
 
 def object_regions(height: np.ndarray, min_height: float = 0.004, min_area: int = 30):
@@ -78,10 +79,13 @@ class HeuristicPolicy:
 
     name = "heuristic"
 
-    def __init__(self, rotations: int = 18, jitter_px: float = 4.0, seed: int | None = None,
-                 resolution: float = 0.28 / 224, grasp_depth: float = 0.03,
-                 open_width: float = 0.085, explore_random: float = 0.0, explore_rotation: float = 0.0,
-                 explore_jitter_px: float = 0.0):
+    # The defaults are the cell's (cgtl_lr.sim.config); a scene that changes them passes its own.
+    def __init__(self, rotations: int = GraspConfig.rotations, jitter_px: float = 4.0,
+                 seed: int | None = None,
+                 resolution: float = BinConfig.inner_size / CameraConfig.heightmap_size,
+                 grasp_depth: float = GraspConfig.depth_below_surface,
+                 open_width: float = GripperConfig.open_width, explore_random: float = 0.0,
+                 explore_rotation: float = 0.0, explore_jitter_px: float = 0.0):
         for name, share in (("explore_random", explore_random), ("explore_rotation", explore_rotation)):
             if not 0.0 <= share <= 1.0:
                 raise ValueError(f"policy.{name}: expected a share in [0, 1], got {share!r}")

@@ -114,18 +114,24 @@ def test_throw_performance_grows_as_the_landing_gets_closer():
 
 
 def test_replay_rewards_are_the_methods_reward_config():
-    from cgtl_lr.learning.cgtl_training import AgentBuffers
+    from cgtl_lr.learning.replay import AgentBuffers
+    from cgtl_lr.rollout.attempt import Attempt, GraspDecision, GraspOutcome, ThrowDecision, ThrowOutcome
 
     obs = observation()
-    attempt = {"color": obs["color"], "depth": obs["depth"][..., 0], "target": obs["target"], "mass": 0.05,
-               "mask": obs["grasp_mask"], "action": np.array([100, 100, 3, 1.2]), "valid": True,
-               "grasp_success": True, "thrown": True, "done": True, "landing_error": 0.05,
-               "compensation_index": 6}
+    nan3 = np.full(3, np.nan)
+    attempt = Attempt(
+        color=obs["color"], depth=obs["depth"][..., 0], target=obs["target"], target_compartment=0,
+        release_angle=np.pi / 4, grasp=GraspDecision((100, 100), 3),
+        grasp_outcome=GraspOutcome(True, 0.05, np.zeros(6), np.zeros(6), obs["grasp_mask"], nan3, 0.5),
+        throw=ThrowDecision(1.2, 1.2),
+        throw_outcome=ThrowOutcome(1.2, False, True, np.zeros(2), nan3, False, 0.05, -1, nan3, 0.5, -0.5,
+                                   0.0, np.zeros((64, 6))),
+        done=True)
     rewards = {}
     for kind, reward in (("cgtl", None), ("cgtl_minus", None), ("cgtl", RewardConfig(distance_scale=0.1))):
         cfg = METHOD_CONFIGS[kind](**SMALL, **({"reward": reward} if reward else {}))
         buffers = AgentBuffers(1, 224, 0, "cpu")
-        buffers.add_attempt(attempt, cfg)
+        buffers.add_attempt(attempt, cfg.reward, compensation=6)
         rewards[kind, cfg.reward.distance_scale] = (float(buffers.grasp.reward[0]), float(buffers.throw.reward[0]))
     r_t = np.exp(-1.0)  # 5 cm at sigma = 5 cm
     assert rewards["cgtl", 0.05] == pytest.approx((1.0 + r_t, r_t))

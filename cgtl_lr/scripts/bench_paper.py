@@ -13,22 +13,21 @@ import json
 import logging
 import sys
 
-import draccus
-
 import cgtl_lr  # noqa: F401  (GL backend first)
 import cgtl_lr.policies.are_net  # noqa: F401  (registers the policy config types)
 import cgtl_lr.policies.cgtl  # noqa: F401
 from cgtl_lr.evaluation.bench_paper import BenchPaperConfig, run_bench
 from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.scripts.flags import FlagError, parse_flags
 from cgtl_lr.sim.objects import ObjectSpecError
 
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    cfg = draccus.parse(config_class=BenchPaperConfig, args=argv)
     try:
+        cfg = parse_flags(BenchPaperConfig, argv)
         summary = run_bench(cfg)
-    except (ValueError, FileNotFoundError, ObjectSpecError) as exc:
+    except (FlagError, ValueError, FileNotFoundError, ObjectSpecError) as exc:
         print(f"cgtl-bench-paper: {exc}", file=sys.stderr)
         return 2
     print(open(summary["tables"]).read())

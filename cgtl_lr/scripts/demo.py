@@ -14,7 +14,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import draccus
 import numpy as np
 
 import cgtl_lr  # noqa: F401  (GL backend, env registration)
@@ -23,6 +22,7 @@ from cgtl_lr.policies.scripted import HeuristicPolicy
 from cgtl_lr.recorders.config import RecordConfig
 from cgtl_lr.recorders.recorder import RecordingError, dataset_statistics, record
 from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.scripts.flags import FlagError, parse_flags
 from cgtl_lr.sim.simulator import GraspThrowSimulator
 from cgtl_lr.utils.figures import cell_overview
 from cgtl_lr.utils.video import write_mp4
@@ -73,7 +73,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not any(a.startswith("--config_path") for a in argv):
         argv = [f"--config_path={config_root() / DEFAULT_CONFIG}", *argv]
-    cfg = draccus.parse(config_class=RecordConfig, args=argv)
+    try:
+        cfg = parse_flags(RecordConfig, argv)
+    except FlagError as exc:
+        print(f"cgtl-demo: {exc}", file=sys.stderr)
+        return 2
     cfg.progress = False
     cfg.resume = True  # never lose (or redo) what an earlier run recorded
     root = cfg.dataset.resolved_root()

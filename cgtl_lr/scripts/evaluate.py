@@ -53,16 +53,15 @@ def _is_are_net_evaluation(argv: list[str]) -> bool:
 def evaluate_policy(argv: list[str]) -> int:
     import logging
 
-    import draccus
-
     from cgtl_lr.evaluation.runner import EvalConfig, evaluate
+    from cgtl_lr.scripts.flags import FlagError, parse_flags
     from cgtl_lr.sim.objects import ObjectSpecError
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    cfg = draccus.parse(config_class=EvalConfig, args=argv)
     try:
+        cfg = parse_flags(EvalConfig, argv)
         metrics = evaluate(cfg)
-    except (ValueError, FileNotFoundError, ObjectSpecError, RuntimeError) as exc:
+    except (FlagError, ValueError, FileNotFoundError, ObjectSpecError, RuntimeError) as exc:
         print(f"cgtl-eval: {exc}", file=sys.stderr)
         return 2
     out = cfg.resolved_output_dir()

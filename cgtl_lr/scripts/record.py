@@ -11,10 +11,9 @@ from __future__ import annotations
 import logging
 import sys
 
-import draccus
-
 import cgtl_lr  # noqa: F401  (GL backend first)
 from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.scripts.flags import FlagError, parse_flags
 from cgtl_lr.recorders.config import RecordConfig
 from cgtl_lr.recorders.recorder import RecordingError, record
 from cgtl_lr.sim.objects import ObjectSpecError
@@ -22,10 +21,10 @@ from cgtl_lr.sim.objects import ObjectSpecError
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    cfg = draccus.parse(config_class=RecordConfig, args=argv)
     try:
+        cfg = parse_flags(RecordConfig, argv)
         summary = record(cfg)
-    except (RecordingError, ObjectSpecError, ValueError, FileNotFoundError) as exc:
+    except (FlagError, RecordingError, ObjectSpecError, ValueError, FileNotFoundError) as exc:
         print(f"cgtl-record: {exc}", file=sys.stderr)
         return 2
     print(f"\nrecorded {summary.describe()}")

@@ -18,7 +18,6 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import draccus
 from lerobot.configs.policies import PreTrainedConfig
 
 import cgtl_lr  # noqa: F401
@@ -27,6 +26,7 @@ import cgtl_lr.policies.cgtl  # noqa: F401  (registers the CGTL-family config ty
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
 from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline as CGTLTrain, train_cgtl
 from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.scripts.flags import FlagError, parse_flags
 
 
 @dataclass
@@ -83,11 +83,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         if kind == "are_net":
-            cfg = draccus.parse(config_class=AreNetTrain, args=argv)
+            cfg = parse_flags(AreNetTrain, argv)
             return report_are_net(cfg, train_are_net(cfg, cfg.policy))
-        cfg = draccus.parse(config_class=CGTLTrain, args=argv)
+        cfg = parse_flags(CGTLTrain, argv)
         return report_cgtl(train_cgtl(cfg, cfg.policy))
-    except (ValueError, FileNotFoundError, KeyError) as exc:
+    except (FlagError, ValueError, FileNotFoundError, KeyError) as exc:
         print(f"cgtl-train: {exc}", file=sys.stderr)
         return 2
 

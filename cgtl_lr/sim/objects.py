@@ -19,10 +19,12 @@ import numpy as np
 import yaml
 
 from cgtl_lr.paths import objects_root
+from cgtl_lr.sim.config import BinConfig
 
 SHAPES = ("box", "sphere", "cylinder", "capsule", "ellipsoid")
 FAMILIES = ("metal", "daily", "other")
 SPEC_SUFFIXES = (".yaml", ".yml", ".json")
+MAX_OBJECT_SIZE = BinConfig().inner_size  # a whole object must fit across the bin [m]
 
 
 class ObjectSpecError(ValueError):
@@ -66,6 +68,28 @@ class Part:
     def mass(self) -> float:
         return self.volume * self.density
 
+    def rotation(self) -> np.ndarray:
+        """The part's orientation in the object frame (MuJoCo's intrinsic xyz euler sequence)."""
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_euler("XYZ", self.euler_deg, degrees=True).as_matrix()
+
+    def support(self, directions: np.ndarray) -> np.ndarray:
+        """How far the part reaches along each unit direction (N, 3) of the object frame [m]."""
+        local = np.asarray(directions, float) @ self.rotation()  # components on the part's axes
+        if self.shape == "box":
+            reach = np.abs(local) @ (np.asarray(self.dims) / 2)
+        elif self.shape == "sphere":
+            reach = np.full(len(local), self.dims[0])
+        elif self.shape == "ellipsoid":
+            reach = np.sqrt(local**2 @ np.asarray(self.dims) ** 2)
+        else:  # cylinder or capsule along the part's z
+            r, length = self.dims
+            along = np.abs(local[:, 2])
+            side = r if self.shape == "capsule" else r * np.sqrt(np.clip(1 - along**2, 0, None))
+            reach = along * length / 2 + side
+        return np.asarray(directions, float) @ np.asarray(self.pos) + reach
+
     def half_extent(self) -> float:
         """Radius of a sphere around the part's own centre that contains it."""
         if self.shape == "box":
@@ -104,6 +128,18 @@ class ObjectSpec:
         masses = np.array([p.mass for p in self.parts])
         positions = np.array([p.pos for p in self.parts])
         return (masses[:, None] * positions).sum(0) / masses.sum()
+
+    @property
+    def size(self) -> float:
+        """The object's largest width: its extent along the direction where it is longest [m]."""
+        n = 2000  # a Fibonacci sphere of directions: the width is found within 0.1 %
+        i = np.arange(n) + 0.5
+        polar, azimuth = np.arccos(1 - 2 * i / n), np.pi * (1 + 5**0.5) * i
+        u = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar),
+                      np.cos(polar)], axis=1)
+        forward = np.max([p.support(u) for p in self.parts], axis=0)
+        backward = np.max([p.support(-u) for p in self.parts], axis=0)
+        return float(np.max(forward + backward))
 
     @property
     def bounding_radius(self) -> float:
@@ -180,8 +216,6 @@ def _parse_part(source: str, index: int, raw: Any) -> Part:
             _number(source, f"{where}.radius", raw["radius"], minimum=0, unit="m"),
             _number(source, f"{where}.length", raw["length"], minimum=0, unit="m"),
         )
-    if max(dims) > 0.3:
-        _fail(source, f"{where}", "dimensions below 0.3 m (the bin is 0.28 m wide)", list(dims))
     pos = _vector(source, f"{where}.pos", raw.get("pos", [0, 0, 0]), 3, unit="m")
     euler = _vector(source, f"{where}.euler", raw.get("euler", [0, 0, 0]), 3, unit="degrees")
     if "density" not in raw:
@@ -241,6 +275,9 @@ def parse_object_spec(raw: Any, source: str = "<spec>") -> ObjectSpec:
     if not isinstance(description, str):
         _fail(source, "description", "a string", description)
     spec = ObjectSpec(name, family, parts, friction, aero, description, source, tuple(tags))
+    if spec.size > MAX_OBJECT_SIZE:
+        _fail(source, "parts", f"an object at most {MAX_OBJECT_SIZE:g} m across, all parts "
+              f"together (the bin's inner width)", f"{spec.size:.3f} m")
     if not 0.005 <= spec.mass <= 0.5:
         _fail(source, "parts", "a total mass between 5 g and 500 g (check density and sizes)",
               f"{spec.mass * 1000:.1f} g")
@@ -262,8 +299,11 @@ def load_object_spec(path: str | Path) -> ObjectSpec:
     return parse_object_spec(raw, str(path))
 
 
-def resolve_object_set(name_or_path: str | Path) -> Path:
-    """An object-set name (`seen`, `unseen`) under datasets/objects/, or a directory or file."""
+def resolve_object_set(name_or_path: str | Path, field: str = "scene.objects") -> Path:
+    """An object-set name (`seen`, `unseen`) under datasets/objects/, or a directory or file.
+
+    `field` is the flag or config field the user gave it as, for the error message.
+    """
     candidate = Path(name_or_path)
     if candidate.exists():
         return candidate
@@ -272,19 +312,19 @@ def resolve_object_set(name_or_path: str | Path) -> Path:
         return named
     available = sorted(p.name for p in objects_root().iterdir() if p.is_dir()) if objects_root().is_dir() else []
     raise ObjectSpecError(
-        f"scene.objects: expected an object-set name {available} or a path to spec files, "
+        f"{field}: expected an object-set name {available} or a path to spec files, "
         f"got {str(name_or_path)!r}"
     )
 
 
-def load_object_set(name_or_path: str | Path) -> list[ObjectSpec]:
+def load_object_set(name_or_path: str | Path, field: str = "scene.objects") -> list[ObjectSpec]:
     """All specs of a set, sorted by name (so a seed always picks the same objects)."""
-    root = resolve_object_set(name_or_path)
+    root = resolve_object_set(name_or_path, field)
     files = [root] if root.is_file() else sorted(
         p for p in root.iterdir() if p.suffix in SPEC_SUFFIXES
     )
     if not files:
-        raise ObjectSpecError(f"{root}: no object spec files (.yaml, .yml, .json) found")
+        raise ObjectSpecError(f"{field}: {root}: no object spec files (.yaml, .yml, .json) found")
     specs = [load_object_spec(f) for f in files]
     names = [s.name for s in specs]
     dupes = sorted({n for n in names if names.count(n) > 1})

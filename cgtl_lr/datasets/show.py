@@ -40,6 +40,11 @@ def project_to_landing_camera(point, camera: dict) -> np.ndarray | None:
                      -rel[1] / distance * focal + camera["height"] / 2 - 0.5])
 
 
+def default_output(repo_id: str, index: int) -> Path:
+    """Where `cgtl-dataset show` draws attempt `index` without --output: under outputs/."""
+    return Path("outputs") / "datasets" / f"{repo_id}_views" / f"attempt_{index}.png"
+
+
 def render_attempt(root: str | Path, index: int, output: str | Path, repo_id: str = "local/dataset") -> Path:
     """Frame `index` (global attempt index) of the dataset at `root`, drawn to `output`."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -47,7 +52,8 @@ def render_attempt(root: str | Path, index: int, output: str | Path, repo_id: st
     root = Path(root)
     dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav", depth_output_unit="m")
     if not 0 <= index < len(dataset):
-        raise IndexError(f"frame: expected an index in [0, {len(dataset) - 1}], got {index}")
+        raise IndexError(f"expected an attempt index in [0, {len(dataset) - 1}] (the dataset holds "
+                         f"{len(dataset)} attempts), got {index}")
     sample = dataset[index]
     cell = json.loads((root / CELL_FILE).read_text()) if (root / CELL_FILE).exists() else {}
     camera = cell.get("landing_camera")

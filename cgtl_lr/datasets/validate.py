@@ -16,6 +16,7 @@ import numpy as np
 from cgtl_lr.datasets.schema import DatasetSpec, FeatureSpec, load_spec
 
 VISUAL = ("video", "image")
+VIDEO_TOLERANCE_S = 1e-4  # LeRobotDataset's default tolerance_s for a frame's timestamp
 
 
 @dataclass
@@ -65,18 +66,42 @@ def check_feature_declaration(spec: FeatureSpec, declared: dict | None) -> list[
     return problems
 
 
-def _load_columns(root: Path, columns: list[str]):
+def _read_parquet(path: Path, root: Path, columns: list[str] | None = None):
+    """A parquet file's columns (those it has), or the Problem that it cannot be read.
+
+    A recording killed while writing leaves a file without its footer ("magic bytes not
+    found"); any file cut short or overwritten reads the same way, so the finding names the
+    file and what pyarrow said, on one line.
+    """
     import pandas as pd
+    import pyarrow as pa
     import pyarrow.parquet as pq
+
+    try:
+        available = pq.read_schema(path).names
+        wanted = None if columns is None else [c for c in columns if c in available]
+        return pd.read_parquet(path, columns=wanted), None
+    except (pa.ArrowException, OSError) as exc:
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return None, Problem(str(path.relative_to(root)), "a complete, readable parquet file",
+                             f"{type(exc).__name__}: {detail}")
+
+
+def _load_columns(root: Path, columns: list[str]):
+    """The frames' columns from every data file, and the problems of files that do not read."""
+    import pandas as pd
 
     files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
     if not files:
-        return None, "no parquet files under data/"
-    frames = []
+        return None, [Problem("data", "parquet files with the frames", "no parquet files under data/")]
+    frames, problems = [], []
     for f in files:
-        available = set(pq.read_schema(f).names)
-        frames.append(pd.read_parquet(f, columns=[c for c in columns if c in available]))
-    return pd.concat(frames, ignore_index=True), None
+        frame, problem = _read_parquet(f, root, columns)
+        if problem:
+            problems.append(problem)
+        else:
+            frames.append(frame)
+    return (pd.concat(frames, ignore_index=True) if frames and not problems else None), problems
 
 
 def _flat(value) -> np.ndarray:
@@ -97,10 +122,9 @@ def check_values(spec: DatasetSpec, declared: dict, root: Path) -> list[Problem]
                if k in declared and f.dtype not in VISUAL and f.dtype != "string"]
     flags = {f.nan_unless for f in spec.features.values() if f.nan_unless}
     columns = sorted(set(numeric) | (flags & set(declared)) | {"episode_index", "frame_index"})
-    data, error = _load_columns(root, columns)
+    data, problems = _load_columns(root, columns)
     if data is None:
-        return [Problem("data", "parquet files with the frames", error)]
-    problems = []
+        return problems
     for key in numeric:
         if key not in data:
             problems.append(Problem(key, "a column in the parquet data", "declared but absent"))
@@ -144,14 +168,21 @@ def check_values(spec: DatasetSpec, declared: dict, root: Path) -> list[Problem]
     return problems
 
 
-def check_videos(declared: dict, root: Path) -> list[Problem]:
-    """Every video file the dataset declares exists and holds frames."""
+def check_videos(declared: dict, root: Path, info: dict) -> list[Problem]:
+    """Every video the dataset declares decodes and holds a frame for each of its attempts.
+
+    The episodes' metadata says which file and time span each episode's frames are in; a
+    frame is there when the file has one within LeRobot's timestamp tolerance of it. A video
+    cut short passes a first-frame check and fails LeRobotDataset only at its last frames.
+    """
     import av
 
-    problems = []
-    for key, feature in declared.items():
-        if feature.get("dtype") != "video":
-            continue
+    keys = [k for k, f in declared.items() if f.get("dtype") == "video"]
+    if not keys:
+        return []
+    episodes, problems = _episode_table(root)
+    fps = float(info.get("fps") or 0)
+    for key in keys:
         files = sorted((root / "videos" / key).glob("chunk-*/file-*.mp4"))
         if not files:
             problems.append(Problem(key, "mp4 files under videos/", "none"))
@@ -161,6 +192,66 @@ def check_videos(declared: dict, root: Path) -> list[Problem]:
                 next(container.decode(video=0))
         except Exception as exc:  # any decoding failure is the finding
             problems.append(Problem(key, "decodable video", f"{files[0].name}: {exc}"))
+            continue
+        if episodes is not None and fps > 0 and "video_path" in info:
+            problems += _check_video_frames(key, episodes, root, info["video_path"], fps)
+    return problems
+
+
+def _episode_table(root: Path):
+    """meta/episodes as one table (None, with the problems, when it cannot be read)."""
+    import pandas as pd
+
+    files = sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
+    if not files:
+        return None, [Problem("meta/episodes", "parquet files with the episodes' metadata", "none")]
+    tables, problems = [], []
+    for f in files:
+        table, problem = _read_parquet(f, root)
+        if problem:
+            problems.append(problem)
+        else:
+            tables.append(table)
+    return (pd.concat(tables, ignore_index=True) if not problems else None), problems
+
+
+def _check_video_frames(key: str, episodes, root: Path, video_path: str, fps: float) -> list[Problem]:
+    import av
+
+    columns = [f"videos/{key}/{c}" for c in ("chunk_index", "file_index", "from_timestamp")]
+    missing = [c for c in ["episode_index", "length", *columns] if c not in episodes.columns]
+    if missing:
+        return [Problem(key, f"its episodes' files and time spans in meta/episodes "
+                             f"({', '.join(missing)})", "not recorded")]
+    problems = []
+    for (chunk, file), group in episodes.groupby(columns[:2]):
+        path = root / video_path.format(video_key=key, chunk_index=int(chunk), file_index=int(file))
+        rel = str(path.relative_to(root))
+        try:
+            with av.open(str(path)) as container:
+                stream = container.streams.video[0]
+                stamps = np.array(sorted(float(p.pts * stream.time_base)
+                                         for p in container.demux(stream) if p.pts is not None))
+        except Exception as exc:  # a missing or unreadable file is the finding
+            problems.append(Problem(key, f"a readable video {rel}", str(exc).splitlines()[0]))
+            continue
+        needed = [(int(row["episode_index"]), i, float(row[columns[2]]) + i / fps)
+                  for _, row in group.iterrows() for i in range(int(row["length"]))]
+        times = np.array([t for _, _, t in needed])
+        gap = np.full(len(times), np.inf)
+        if len(stamps):
+            after = np.searchsorted(stamps, times).clip(0, len(stamps) - 1)
+            before = (after - 1).clip(0)
+            gap = np.minimum(np.abs(stamps[after] - times), np.abs(stamps[before] - times))
+        missing = np.nonzero(gap > VIDEO_TOLERANCE_S)[0]
+        if len(missing):
+            episode, frame, t = needed[missing[0]]
+            end = f"ends at t = {stamps[-1]:.2f} s ({len(stamps)} frames)" if len(stamps) else "has no frames"
+            problems.append(Problem(
+                key, f"a frame for each of the {len(needed)} attempts {rel} holds "
+                     f"(t = {times.min():.2f}-{times.max():.2f} s)",
+                f"{len(missing)} missing, from episode {episode}, attempt {frame} (t = {t:.2f} s) on; "
+                f"the video {end}"))
     return problems
 
 
@@ -185,7 +276,7 @@ def validate_dataset(root: str | Path, spec: DatasetSpec | None = None,
         problems += check_feature_declaration(feature_spec, declared.get(key))
     if check_data and info.get("total_frames", 0) > 0:
         problems += check_values(spec, declared, root)
-        problems += check_videos(declared, root)
+        problems += check_videos(declared, root, info)
     elif info.get("total_frames", 0) == 0:
         problems.append(Problem("data", "at least one recorded attempt", "0 frames"))
     return problems

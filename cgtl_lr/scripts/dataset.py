@@ -3,7 +3,7 @@
     cgtl-dataset validate --repo-id REPO [--root DIR] [--no-data]
     cgtl-dataset push --repo-id REPO --root DIR [--branch B] [--tag T] [--private] [--token TOK]
     cgtl-dataset pull --repo-id REPO --root DIR [--revision REV] [--token TOK]
-    cgtl-dataset show --repo-id REPO --root DIR [--index I] [--output attempt.png]
+    cgtl-dataset show --repo-id REPO --root DIR [--index I] [--output FILE.png]
     cgtl-dataset info --repo-id REPO [--root DIR]
 """
 
@@ -30,7 +30,7 @@ def cmd_validate(args) -> int:
     from cgtl_lr.datasets.validate import summary_line, validate_dataset
 
     root = _default_root(args.repo_id, args.root)
-    problems = validate_dataset(root, check_data=not args.no_data)
+    problems = [*validate_dataset(root, check_data=not args.no_data), *unfinished_recording(root)]
     if problems:
         print(f"{args.repo_id} at {root}: {len(problems)} problem(s) with the grasp-throw contract")
         for p in problems:
@@ -38,6 +38,19 @@ def cmd_validate(args) -> int:
         return 1
     print(f"{args.repo_id} at {root}: valid ({summary_line(root)})")
     return 0
+
+
+def unfinished_recording(root: Path) -> list[str]:
+    """A finding when a recording into `root` stopped (or is still running) before it finished."""
+    from cgtl_lr.recorders.journal import Journal
+
+    journal = Journal(root)
+    if not journal.exists():
+        return []
+    pending = len(list(journal.path.glob("episode-*.npz")))
+    return [f"recording: expected a finished recording; found one that was killed (or is still "
+            f"running): its journal {journal.path} holds {pending} finished episode(s) not yet in "
+            f"the dataset. Rerun the same cgtl-record command with --resume=true to repair it"]
 
 
 def cmd_push(args) -> int:
@@ -68,10 +81,19 @@ def cmd_pull(args) -> int:
 
 
 def cmd_show(args) -> int:
-    from cgtl_lr.datasets.show import render_attempt
+    from cgtl_lr.datasets.show import default_output, render_attempt
 
-    out = render_attempt(_default_root(args.repo_id, args.root), args.index, args.output,
-                         repo_id=args.repo_id)
+    root = _default_root(args.repo_id, args.root)
+    if not (root / "meta" / "info.json").is_file():
+        print(f"cgtl-dataset show: --root: expected a LeRobotDataset folder (with meta/info.json), "
+              f"got {root}", file=sys.stderr)
+        return 2
+    output = args.output or default_output(args.repo_id, args.index)
+    try:
+        out = render_attempt(root, args.index, output, repo_id=args.repo_id)
+    except IndexError as exc:
+        print(f"cgtl-dataset show: --index: {exc}", file=sys.stderr)
+        return 2
     print(f"attempt {args.index} drawn to {out}")
     return 0
 
@@ -111,7 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--token", default=None)
     p = add("show", cmd_show, "draw one attempt to a PNG")
     p.add_argument("--index", type=int, default=0, help="attempt index in the dataset")
-    p.add_argument("--output", default="attempt.png")
+    p.add_argument("--output", default=None,
+                   help="PNG to write (default: outputs/datasets/REPO_views/attempt_INDEX.png)")
     add("info", cmd_info, "episodes, attempts and success rates")
     return parser
 

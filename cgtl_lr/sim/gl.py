@@ -1,9 +1,13 @@
-"""Choose MuJoCo's offscreen OpenGL backend before `mujoco` is imported.
+"""How the package sets MuJoCo up: the offscreen OpenGL backend, and where its log goes.
 
 MuJoCo reads MUJOCO_GL once, when it is imported. On CPU-only machines we want EGL (Mesa's
 software rasteriser behind it), with OSMesa as the fallback when no EGL library is present.
 `cgtl_lr/__init__.py` calls `configure()` so every entry point gets the same choice; a user's
 own MUJOCO_GL always wins.
+
+MuJoCo also appends each warning (a diverging simulation, say) to MUJOCO_LOG.TXT in the
+current directory. `configure_log()` turns the file off: the warnings still reach stderr,
+where the command that caused them is running, and no stray file is left behind.
 """
 
 from __future__ import annotations
@@ -45,6 +49,19 @@ def configure() -> str:
     if backend in ("egl", "osmesa"):
         os.environ.setdefault("PYOPENGL_PLATFORM", backend)
     return backend
+
+
+def configure_log() -> None:
+    """MuJoCo's warnings to stderr only, never to MUJOCO_LOG.TXT in the current directory.
+
+    Call after `configure()`: it imports mujoco.
+    """
+    import mujoco
+
+    config = mujoco.MjLogConfig.get()
+    config.logto_file = False
+    config.logto_console = True
+    config.set()
 
 
 class RenderingUnavailable(RuntimeError):

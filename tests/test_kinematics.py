@@ -44,7 +44,7 @@ def test_flange_matches_dh_forward_kinematics(ur3):
 
 
 def test_zero_configuration_matches_published_flange_position():
-    # ur3.md: at q = 0 the flange sits at (a2 + a3, -(d4 + d6), d1 - d5).
+    # models/ur3/README.md: at q = 0 the flange sits at (a2 + a3, -(d4 + d6), d1 - d5).
     np.testing.assert_allclose(kin.flange_pose(np.zeros(6))[:3, 3], [-0.4569, -0.19425, 0.06655],
                                atol=1e-9)
 

@@ -21,7 +21,7 @@ JOINT_NAMES: tuple[str, ...] = (
     "wrist_3_joint",
 )
 
-# Standard DH (UR convention), ../shared/ur3.md: a [m], d [m], alpha [rad].
+# Standard DH (UR convention; sources in models/ur3/README.md): a [m], d [m], alpha [rad].
 DH_A = np.array([0.0, -0.24365, -0.21325, 0.0, 0.0, 0.0])
 DH_D = np.array([0.1519, 0.0, 0.0, 0.11235, 0.08535, 0.0819])
 DH_ALPHA = np.array([np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0])

@@ -19,7 +19,6 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import draccus
 from lerobot.configs.policies import PreTrainedConfig
 
 import cgtl_lr  # noqa: F401
@@ -28,6 +27,7 @@ import cgtl_lr.policies.cgtl  # noqa: F401  (registers the CGTL-family config ty
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
 from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline as CGTLTrain, train_cgtl
 from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.scripts.flags import FlagError, parse_flags
 
 
 @dataclass
@@ -103,11 +103,11 @@ def main(argv: list[str] | None = None) -> int:
               f"--policy.type=...), got {kind!r}", file=sys.stderr)
         return 2
     try:
-        cfg = draccus.parse(config_class=config_class(kind), args=argv)
+        cfg = parse_flags(config_class(kind), argv)
         if kind == "are_net":
             return report_are_net(cfg, train_are_net(cfg, cfg.policy))
         return report_cgtl(train_cgtl(cfg, cfg.policy))
-    except (ValueError, FileNotFoundError, KeyError) as exc:
+    except (FlagError, ValueError, FileNotFoundError, KeyError) as exc:
         print(f"cgtl-train: {exc}", file=sys.stderr)
         return 2
 

@@ -55,15 +55,20 @@ def cmd_push(args) -> int:
 
 
 def cmd_pull(args) -> int:
-    from cgtl_lr.datasets.hub import HubError, pull
+    from cgtl_lr.datasets.hub import DEFAULT_BRANCH, HubError, pull
     from cgtl_lr.datasets.validate import summary_line
 
+    if not args.root:
+        print("cgtl-dataset pull: --root is required (a new folder to download into)",
+              file=sys.stderr)
+        return 2
     try:
         root = pull(args.repo_id, args.root, revision=args.revision, token=args.token)
     except HubError as exc:
         print(f"cgtl-dataset pull: {exc}", file=sys.stderr)
         return 1
-    print(f"pulled {args.repo_id}@{args.revision or 'v3.0'} into {root} ({summary_line(root)})")
+    print(f"pulled {args.repo_id}@{args.revision or DEFAULT_BRANCH} into {root} "
+          f"({summary_line(root)})")
     return 0
 
 
@@ -106,8 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tag", default=None, help="a tag of yours, besides lerobot's v3.0")
     p.add_argument("--private", action="store_true")
     p.add_argument("--token", default=None, help="default: HF_TOKEN or your saved login")
+    from cgtl_lr.datasets.hub import DEFAULT_BRANCH
+
     p = add("pull", cmd_pull, "fetch a dataset from a Hugging Face Hub")
-    p.add_argument("--revision", default=None, help="branch, tag or commit (default: v3.0)")
+    p.add_argument("--revision", default=None,
+                   help=f"branch, tag or commit (default: {DEFAULT_BRANCH})")
     p.add_argument("--token", default=None)
     p = add("show", cmd_show, "draw one attempt to a PNG")
     p.add_argument("--index", type=int, default=0, help="attempt index in the dataset")

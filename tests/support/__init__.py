@@ -1,0 +1,1 @@
+"""Code the tests share that is not part of the cgtl_lr package."""

@@ -10,7 +10,7 @@ grasp teaches all orientations at once.
 Geometry (heightmap pixel (u, v) = (column, row), v growing with -y): rotation i closes the
 fingers along the world angle phi_i = pi i / R, the image direction (cos phi, -sin phi). The
 network works at `resolution` pixels across the bin (112: 2.5 mm a pixel); its receptive field
-(about 70 pixels, 17 cm) covers the open gripper (8.5 cm) and its neighbourhood.
+(about 67 pixels, 17 cm) covers the open gripper (8.5 cm) and its neighbourhood.
 
 Training needs Q only at the executed grasp: `q_at` resamples a small rotated patch around each
 grasp pixel (what the network sees of that grasp at inference) and reads the centre, far
@@ -35,33 +35,29 @@ class OrientedGraspFCN(nn.Module):
     """Per-pixel grasp logits for fingers closing along the image x axis.
 
     in: (B, C, S, S) rotated heightmap channels and (B, 2) target; out: (B, 1, S, S) logits
-    and the bottleneck features (B, F, S/4, S/4).
+    and the bottleneck features (B, F, S/4, S/4). It computes at half and quarter resolution
+    (the logits are upsampled) so that a CPU trains and decides in time; dilated convolutions
+    at quarter resolution give the receptive field (~67 pixels).
     """
 
     def __init__(self, in_channels: int, width: int = 32, target_channels: int = 2):
         super().__init__()
         w = width
-        self.stem = nn.Sequential(conv(in_channels, w // 2), conv(w // 2, w // 2))
-        self.down1 = nn.Sequential(conv(w // 2, w, stride=2), conv(w, w))
-        self.down2 = nn.Sequential(conv(w, 2 * w, stride=2), conv(2 * w, 2 * w),
-                                   conv(2 * w, 2 * w, dilation=2), conv(2 * w, 2 * w, dilation=4))
-        self.target = nn.Linear(target_channels, 2 * w)  # the throw target joins the bottleneck
-        self.fuse = conv(2 * w, 2 * w)
-        self.up1 = conv(2 * w + w, w)
-        self.up2 = conv(w + w // 2, w // 2)
+        self.halfres = nn.Sequential(conv(in_channels, w // 2, stride=2), conv(w // 2, w))
+        self.quarterres = nn.Sequential(conv(w, w, stride=2), conv(w, w), conv(w, w, dilation=2),
+                                     conv(w, w, dilation=4))
+        self.target = nn.Linear(target_channels, w)  # the throw target joins the bottleneck
+        self.fuse = conv(w, w)
+        self.up = conv(2 * w, w // 2)
         self.head = nn.Conv2d(w // 2, 1, 1)
-        self.feature_channels = 2 * w
+        self.feature_channels = w
 
     def forward(self, x: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
-        s0 = self.stem(x)
-        s1 = self.down1(s0)
-        s2 = self.down2(s1)
-        z = self.fuse(s2 + self.target(target_xy)[:, :, None, None])
-        y = F.interpolate(z, size=s1.shape[-2:], mode="bilinear", align_corners=False)
-        y = self.up1(torch.cat([y, s1], dim=1))
-        y = F.interpolate(y, size=s0.shape[-2:], mode="bilinear", align_corners=False)
-        y = self.up2(torch.cat([y, s0], dim=1))
-        return self.head(y), z
+        h = self.halfres(x)
+        z = self.fuse(self.quarterres(h) + self.target(target_xy)[:, :, None, None])
+        y = F.interpolate(z, size=h.shape[-2:], mode="bilinear", align_corners=False)
+        y = self.head(self.up(torch.cat([y, h], dim=1)))
+        return F.interpolate(y, size=x.shape[-2:], mode="bilinear", align_corners=False), z
 
 
 def rotation_thetas(angles: Tensor, scale: float = 1.0, centre: Tensor | None = None) -> Tensor:

@@ -135,8 +135,7 @@ def evaluate(cfg: EvalConfig) -> dict:
     split = split_of(cfg)  # fails on a bad split before a policy is loaded
     out = cfg.resolved_output_dir()
     out.mkdir(parents=True, exist_ok=True)
-    policy = make_policy(cfg.policy.type, cfg.policy.path, seed=cfg.seed, device=cfg.policy.device,
-                         rotations=cfg.scene.grasp.rotations)
+    policy = make_policy(cfg.policy, seed=cfg.seed, rotations=cfg.scene.grasp.rotations)
     bar = _bar(cfg.eval.rounds * cfg.eval.attempts, cfg.progress, split.name)
     started = time.perf_counter()
     outcomes = run_rounds(policy, cfg, on_attempt=bar)

@@ -20,6 +20,12 @@ class PolicyChoice:
     type: str = "heuristic"  # heuristic | random (no training), or the type of a trained one
     path: str | None = None  # a trained policy checkpoint (save_pretrained directory)
     device: str = "cpu"
+    # The heuristic's grasp exploration, for recording data to learn grasps from (shares of
+    # attempts; scripted.HeuristicPolicy): a random pixel of the object and a random rotation,
+    # a random rotation at its usual pixel, and extra pixel jitter around the object's middle.
+    explore_random: float = 0.0
+    explore_rotation: float = 0.0
+    explore_jitter_px: float = 0.0
 
 
 def _trained_policy_classes() -> dict:
@@ -29,10 +35,17 @@ def _trained_policy_classes() -> dict:
     return registry.trained_policy_classes()
 
 
-def make_policy(policy_type: str = "heuristic", path: str | None = None, *, seed: int | None = None,
-                device: str = "cpu", rotations: int = GraspConfig.rotations) -> GraspThrowPolicy:
-    if path:
-        return load_trained_policy(path, device=device)
+def make_policy(choice: PolicyChoice | None = None, *, seed: int | None = None,
+                rotations: int = GraspConfig.rotations) -> GraspThrowPolicy:
+    """The policy `--policy.*` describes: a trained checkpoint, or a scripted one."""
+    choice = choice or PolicyChoice()
+    if choice.path:
+        return load_trained_policy(choice.path, device=choice.device)
+    policy_type = choice.type
+    if policy_type == "heuristic":
+        return HeuristicPolicy(rotations=rotations, seed=seed, explore_random=choice.explore_random,
+                               explore_rotation=choice.explore_rotation,
+                               explore_jitter_px=choice.explore_jitter_px)
     if policy_type in SCRIPTED:
         return SCRIPTED[policy_type](rotations=rotations, seed=seed)
     trained = sorted(_trained_policy_classes())

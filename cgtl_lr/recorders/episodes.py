@@ -48,8 +48,7 @@ def record_episodes(cfg: RecordConfig, root: Path, repo_id: str, episode_ids: li
     if not todo:
         return stats
     env = GraspThrowEnv(cfg.scene, max_attempts=cfg.episode.max_attempts)
-    policy = make_policy(cfg.policy.type, cfg.policy.path, device=cfg.policy.device,
-                         rotations=cfg.scene.grasp.rotations)
+    policy = make_policy(cfg.policy, rotations=cfg.scene.grasp.rotations)
     task = writer.spec.task
 
     def report(attempt) -> None:

@@ -44,7 +44,7 @@ PRESETS = {
     "reduced": {"online_attempts": 100},
     # The paper's budget (III-D): >= 1,000 ARE-Net samples, 2,000 training attempts, ResNet-50.
     "full": {"recording": "sim_seen_full", "are_net_steps": 3000, "offline_steps": 2000,
-             "online_attempts": 2000, "backbone": "resnet50", "device": "cuda"},
+             "online_attempts": 2000, "backbone": "resnet50", "are_backbone": "resnet50", "device": "cuda"},
 }
 
 
@@ -57,7 +57,7 @@ def training_defaults() -> dict:
     train, policy = CGTLTrainConfig(), CGTLConfig()
     return {"recording": "sim_seen", "are_net_steps": train.are_net.steps,
             "offline_steps": train.offline_steps, "online_attempts": train.online.attempts,
-            "backbone": policy.backbone, "device": policy.device}
+            "backbone": policy.backbone, "are_backbone": policy.are_backbone, "device": policy.device}
 
 
 @dataclass
@@ -77,7 +77,8 @@ class BenchPaperConfig:
     offline_steps: int | None = None
     online_attempts: int | None = None
     are_net_steps: int | None = None
-    backbone: str | None = None
+    backbone: str | None = None  # G-Net's (fcn, or a ResNet)
+    are_backbone: str | None = None  # ARE-Net's ResNet
     device: str | None = None
     seed: int = 0
     progress: bool = True
@@ -86,7 +87,7 @@ class BenchPaperConfig:
         if self.preset not in PRESETS:
             raise ValueError(f"preset: expected one of {list(PRESETS)}, got {self.preset!r}")
         budget = {**training_defaults(), **PRESETS[self.preset]}
-        for key in ("offline_steps", "online_attempts", "are_net_steps", "backbone", "device"):
+        for key in ("offline_steps", "online_attempts", "are_net_steps", "backbone", "are_backbone", "device"):
             if getattr(self, key) is not None:
                 budget[key] = getattr(self, key)
         if budget["device"] == "cuda":
@@ -138,10 +139,10 @@ def ensure_are_net(cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path
     ckpt = out / "are_net" / "checkpoints" / "last"
     if (out / "are_net" / "metrics.json").is_file() and (ckpt / "config.json").is_file():
         return str(ckpt)
-    print(f"training ARE-Net ({budget['are_net_steps']} steps, {budget['backbone']})")
+    print(f"training ARE-Net ({budget['are_net_steps']} steps, {budget['are_backbone']})")
     train_are_net(AreNetTrainConfig(dataset=DatasetRef(repo_id, str(root)), output_dir=str(out / "are_net"),
                                     steps=budget["are_net_steps"], seed=cfg.seed, progress=cfg.progress),
-                  AreNetConfig(backbone=budget["backbone"], device=budget["device"]))
+                  AreNetConfig(backbone=budget["are_backbone"], device=budget["device"]))
     return str(ckpt)
 
 
@@ -154,7 +155,7 @@ def train_args(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, r
     return [f"--config_path={policies_root() / 'cgtl.yaml'}", f"--policy.type={method}",
             f"--dataset.repo_id={repo_id}", f"--dataset.root={root}", f"--output_dir={run_dir}",
             f"--offline_steps={budget['offline_steps']}", f"--online.attempts={budget['online_attempts']}",
-            f"--policy.backbone={budget['backbone']}", f"--policy.are_backbone={budget['backbone']}",
+            f"--policy.backbone={budget['backbone']}", f"--policy.are_backbone={budget['are_backbone']}",
             f"--policy.are_net_path={are_net}", f"--policy.device={budget['device']}",
             f"--seed={cfg.seed}", f"--progress={str(cfg.progress).lower()}",
             "--resume=true"]  # a killed bench continues this method's run where it stopped

@@ -153,8 +153,7 @@ class MixedBatches:
         self.learn_grasp_online = learn_grasp_online
         self.OnlineOfflineMixer = OnlineOfflineMixer
 
-    def _sample(self, offline_buf, online_buf, use_online: bool):
-        b = self.cfg.algorithm.batch_size
+    def _sample(self, offline_buf, online_buf, use_online: bool, b: int):
         have_offline, have_online = len(offline_buf) > 0, online_buf is not None and len(online_buf) > 0
         if use_online and have_online and have_offline:
             mixer = self.OnlineOfflineMixer(online_buf, offline_buf, online_ratio=self.cfg.online.online_ratio)
@@ -168,8 +167,10 @@ class MixedBatches:
 
     def __next__(self) -> dict:
         on = self.online
-        return {"grasp": self._sample(self.offline.grasp, on.grasp if on else None, self.learn_grasp_online),
-                "throw": self._sample(self.offline.throw, on.throw if on else None, True)}
+        a = self.cfg.algorithm
+        return {"grasp": self._sample(self.offline.grasp, on.grasp if on else None, self.learn_grasp_online,
+                                      a.grasp_batch_size),
+                "throw": self._sample(self.offline.throw, on.throw if on else None, True, a.batch_size)}
 
 
 def _device_sample(buffer):

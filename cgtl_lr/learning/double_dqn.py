@@ -24,6 +24,7 @@ buffers, mixed by lerobot's `OnlineOfflineMixer`).
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 
 import torch
@@ -38,19 +39,27 @@ from cgtl_lr.learning.replay import q_at, q_over_channels
 @RLAlgorithmConfig.register_subclass("double_dqn")
 @dataclass
 class DoubleDQNConfig(RLAlgorithmConfig):
-    gamma_grasp: float = 0.5  # paper: 1 within a bin session; see policies/README.md
+    # The grasp agent scores one-step outcomes by default (gamma 0, measured: policies/README.md;
+    # the paper bootstraps over the bin session with 1).
+    gamma_grasp: float = 0.0
     gamma_throw: float = 0.0
     loss: str = "huber"  # "huber" or "mse" (Eq. 13)
+    # The grasp agent's loss: auto = bce for a G-Net with logits (fcn), else `loss`
+    grasp_loss: str = "auto"
     huber_delta: float = 1.0
     target_update_period: int = 50  # updates between target-network copies
-    batch_size: int = 8
+    batch_size: int = 8  # throw transitions an update
+    grasp_batch_size: int = 64  # grasp transitions an update (patches for the fcn G-Net)
+    # Augmenting each grasp patch (fcn): half turns, mirror images, rotation jitter, 1 px shifts
+    grasp_augment: bool = True
+    grasp_jitter_deg: float = 5.0
     # Adam's learning rate, its decay and the gradient clipping are the policy's presets
     # (policy.optimizer_lr, policy.lr_decay, policy.grad_clip_norm), as in lerobot.
     # epsilon-greedy exploration while acting online: linear from start to end over decay_steps
     epsilon_start: float = 0.3
     epsilon_end: float = 0.05
     epsilon_decay_attempts: int = 200
-    cql_alpha: float = 0.5  # weight of the conservative term (0: the paper's Double DQN)
+    cql_alpha: float = 0.0  # weight of the conservative term (0: the paper's Double DQN)
 
     @classmethod
     def from_policy_config(cls, policy_cfg) -> "DoubleDQNConfig":
@@ -97,6 +106,19 @@ class DoubleDQN(RLAlgorithm):
     def __init__(self, policy, config: DoubleDQNConfig):
         self.policy = policy
         self.config = config
+        # The CPU G-Net learns from patches around the executed grasps (far cheaper than maps)
+        # and gives logits: BCE on the success probability, unless the config asks otherwise.
+        self.patch_learning = hasattr(policy.gnet, "patch_logits")
+        kind = config.grasp_loss if config.grasp_loss != "auto" else ("bce" if self.patch_learning else config.loss)
+        if kind not in ("bce", "huber", "mse"):
+            raise ValueError(f"algorithm.grasp_loss: expected auto, bce, huber or mse, got {config.grasp_loss!r}")
+        if kind == "bce" and config.gamma_grasp > 0:
+            raise ValueError("algorithm.grasp_loss: bce scores one-step grasp outcomes (Q in [0, r_max]); "
+                             "with algorithm.gamma_grasp > 0 use huber or mse")
+        if kind == "bce" and not self.patch_learning:
+            raise ValueError(f"algorithm.grasp_loss: bce needs a G-Net with logits (policy.backbone=fcn); "
+                             f"{policy.config.backbone} learns with huber or mse")
+        self.grasp_loss_kind = kind
         self.target_gnet = copy.deepcopy(policy.gnet).requires_grad_(False)
         self.target_mtc = copy.deepcopy(policy.mtc).requires_grad_(False) if policy.mtc is not None else None
         self.optimizers = self.make_optimizers_and_scheduler()
@@ -116,25 +138,55 @@ class DoubleDQN(RLAlgorithm):
 
     # ---------------------------------------------------------------- the grasp agent
     def grasp_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
-        s, s_next = batch["state"], batch["next_state"]
-        policy = self.policy
-        q, _, _ = policy.gnet(s[S.COLOR], s[S.DEPTH], s[S.TARGET][:, :2])
-        q_sa = q_at(q, batch["action"])
+        s, a = batch["state"], batch["action"]
+        policy, cfg = self.policy, self.config
+        gnet = policy.gnet
         with torch.no_grad():
-            valid = policy.grasp_mask(s_next[S.DEPTH]).expand(-1, q.shape[1], -1, -1)
-            q_online_next, _, _ = policy.gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
-            q_target_next, _, _ = self.target_gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
-            q_online_next = q_online_next.masked_fill(~valid, float("-inf")).flatten(1)
-            y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_grasp,
-                                  q_online_next, q_target_next.flatten(1))
-        loss = td_loss(q_sa, y, self.config)
+            y = batch["reward"]
+            if cfg.gamma_grasp > 0:  # bootstrap from the session's next state
+                s_next = batch["next_state"]
+                valid = policy.grasp_mask(s_next[S.DEPTH]).expand(-1, policy.config.rotations, -1, -1)
+                q_online_next, _, _ = gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
+                q_target_next, _, _ = self.target_gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
+                q_online_next = q_online_next.masked_fill(~valid, float("-inf")).flatten(1)
+                y = double_dqn_target(y, batch["done"], cfg.gamma_grasp, q_online_next, q_target_next.flatten(1))
+        q_all = None
+        if cfg.cql_alpha > 0 or not self.patch_learning:  # the whole map: 18 x H x W actions
+            q_all, _, _ = gnet(s[S.COLOR], s[S.DEPTH], s[S.TARGET][:, :2])
+            q_sa = q_at(q_all, a)
+        if self.grasp_loss_kind == "bce":
+            # Q = q_max sigmoid(logit): a success probability scaled to the largest reward
+            logit = self.grasp_logits(s, a) if q_all is None else torch.logit(
+                (q_sa / gnet.q_max).clamp(1e-6, 1 - 1e-6))
+            q_sa = gnet.q_max * torch.sigmoid(logit)
+            loss = F.binary_cross_entropy_with_logits(logit, (y / gnet.q_max).clamp(0.0, 1.0))
+        else:
+            if q_all is None:
+                q_sa = gnet.q_max * torch.sigmoid(self.grasp_logits(s, a))
+            loss = td_loss(q_sa, y, cfg)
         info = {"grasp_loss": loss.item(), "grasp_q": q_sa.detach().mean().item(), "grasp_y": y.mean().item()}
-        if self.config.cql_alpha > 0:
-            allowed = policy.grasp_mask(s[S.DEPTH]).expand(-1, q.shape[1], -1, -1)
-            gap = conservative_gap(q.masked_fill(~allowed, float("-inf")).flatten(1), q_sa)
-            loss = loss + self.config.cql_alpha * gap
+        if cfg.cql_alpha > 0:
+            allowed = policy.grasp_mask(s[S.DEPTH]).expand(-1, q_all.shape[1], -1, -1)
+            gap = conservative_gap(q_all.masked_fill(~allowed, float("-inf")).flatten(1), q_sa)
+            loss = loss + cfg.cql_alpha * gap
             info["grasp_cql_gap"] = gap.item()
         return loss, info
+
+    def grasp_logits(self, s: dict, a: torch.Tensor) -> torch.Tensor:
+        """Logits of the executed grasps from the patches G-Net sees of them, augmented in
+        training: a half turn (the same grasp for a two-finger gripper), a mirror image across
+        the closing axis, +-grasp_jitter_deg of rotation and +-1 pixel of shift."""
+        gnet, cfg = self.policy.gnet, self.config
+        pixel = a[:, :2].float()
+        angle = a[:, 2].float() * (math.pi / self.policy.config.rotations)
+        mirror = None
+        if cfg.grasp_augment and self.policy.training:
+            n = len(a)
+            angle = (angle + math.pi * torch.randint(0, 2, (n,), device=a.device)
+                     + math.radians(cfg.grasp_jitter_deg) * (2 * torch.rand(n, device=a.device) - 1))
+            pixel = pixel + (2 * torch.rand(n, 2, device=a.device) - 1)
+            mirror = torch.rand(n, device=a.device) < 0.5
+        return gnet.patch_logits(s[S.COLOR], s[S.DEPTH], s[S.TARGET][:, :2], pixel, angle, mirror)
 
     # ---------------------------------------------------------------- the throw agent
     def throw_q(self, mtc, state: dict) -> torch.Tensor:

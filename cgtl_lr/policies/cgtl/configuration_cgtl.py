@@ -29,8 +29,14 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     Q_g is in MTC-Net's input (paper Fig. 2)."""
 
     # --- networks (paper Figs. 3-4) -------------------------------------------------------
-    backbone: str = "resnet18"  # the paper's is resnet50; resnet18 is the CPU default
+    # G-Net: fcn, a small fully convolutional net on rotated heightmaps that learns from
+    # scratch on a CPU (grasp_fcn.py); or the paper's ResNet encoder-decoder: resnet18 |
+    # resnet34 | resnet50 (pretrained weights from a local file; GPU presets).
+    backbone: str = "fcn"
     pretrained_backbone_weights: str | None = None  # a local torchvision state-dict file
+    grasp_resolution: int = 112  # fcn: pixels across the bin it computes at (2.5 mm a pixel)
+    grasp_width: int = 32  # fcn: channels of its quarter-resolution layers
+    grasp_use_color: bool = False  # fcn: colour joins depth as input
     encoder_resolution: int = 224  # heightmaps are resized to this for the encoders (224: G_u is 7 x 7)
     image_size: int = 224  # heightmap size; Q_g and Q_t come out at this resolution
     rotations: int = GraspConfig.rotations  # channels of Q_g: the cell's grasp angles
@@ -60,6 +66,7 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     are_backbone: str = "resnet18"  # the ARE-Net inside this policy (copied from its checkpoint)
     are_encoder_resolution: int = 224
     min_grasp_height: float = 0.003  # m: the grasp agent only picks pixels above the bin floor
+    no_repeat: bool = True  # never retry a grasp that just failed in an unchanged scene
     optimizer_lr: float = 1e-3
     lr_decay: float = 0.9995  # per update
     grad_clip_norm: float = 1.0
@@ -88,6 +95,11 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
             }
         if not self.output_features:
             self.output_features = {S.ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+
+    def grasp_q_max(self) -> float:
+        """The largest reward a grasp can earn (r_0, plus w when r_g holds r_t): Q_g's scale."""
+        r = self.reward
+        return r.grasp_reward + (r.throw_weight if r.include_throw else 0.0)
 
     # Compensation values v_c (or absolute speeds without a reference) of Q_t's channels.
     def compensation_values(self) -> list[float]:

@@ -124,14 +124,17 @@ class RotatedGraspNet(nn.Module):
 
     # ------------------------------------------------------------------ one grasp each
     def patch_logits(self, color: Tensor, depth: Tensor, target_xy: Tensor, pixel: Tensor,
-                     angle: Tensor) -> Tensor:
+                     angle: Tensor, mirror: Tensor | None = None) -> Tensor:
         """Logit of grasps (B,) at `pixel` (B, 2) = (u, v) of the input with the fingers closing
-        along world angle `angle` (B,), from the rotated patch the network sees there."""
+        along world angle `angle` (B,), from the rotated patch the network sees there;
+        `mirror` (B,) flips a patch across the closing axis (the mirrored scene's grasp)."""
         _, _, h, w = depth.shape
         centre = torch.stack([(2 * pixel[:, 0].float() + 1) / w - 1, (2 * pixel[:, 1].float() + 1) / h - 1], dim=1)
         scale = self.patch / self.resolution
-        grid = F.affine_grid(rotation_thetas(angle.float(), scale, centre), (len(angle), 1, self.patch, self.patch),
-                             align_corners=False)
+        theta = rotation_thetas(angle.float(), scale, centre)
+        if mirror is not None:  # y -> -y in the patch: the second column changes sign
+            theta[:, :, 1] = theta[:, :, 1] * torch.where(mirror, -1.0, 1.0)[:, None]
+        grid = F.affine_grid(theta, (len(angle), 1, self.patch, self.patch), align_corners=False)
         crops = F.grid_sample(self.inputs(color, depth), grid, mode="bilinear", padding_mode="zeros",
                               align_corners=False)
         out, _ = self.fcn(crops, target_xy)

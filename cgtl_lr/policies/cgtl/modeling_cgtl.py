@@ -1,165 +1,68 @@
-"""G-Net, MTC-Net and the CGTL policy family (paper Figs. 2-4).
-
-G-Net (grasp agent):
-    RGB-D --shared image encoder--> G_u (7 x 7)     p = (p_x, p_y) --FC 49--> G_p (7 x 7)
-    [G_u, G_p] --fusion convs--> --2 (upsample, conv) [+ depth shortcut] + upsample--> Q_g: 18 rotations x 224 x 224
-    g = argmax over rotation and pixel (one forward pass; no rotated copies of the input)
-
-MTC-Net (throw agent), a Q-network over discrete compensation velocities:
-    Q_g --grasp-affordance encoder (2 convs)--> G_g;  G_u, G_p (G-Net's, frozen) or its own;
-    ARE-Net's image features k_u;  [k_u, G_u, G_p, G_g] --fusion--> l
-    [l, p_x, p_y, m tiled] --fusion--> --decoder--> Q_t: K compensations x 224 x 224
-    v_c = the best compensation at the grasp pixel;  ||v|| = v_r + v_c  (Eq. 9)
+"""The CGTL policy family: a grasp agent (G-Net) and a throw agent (a reference plus, maybe,
+MTC-Net) in one lerobot PreTrainedPolicy; the networks are in networks.py and grasp_fcn.py.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from lerobot.policies.pretrained import PreTrainedPolicy
-from torch import Tensor, nn
+from torch import Tensor
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.base import GraspDecision, ThrowDecision
-from cgtl_lr.policies.backbones import RGBDEncoder
 from cgtl_lr.policies.cgtl import configuration_cgtl as C
+from cgtl_lr.policies.cgtl.networks import MTCNet, make_grasp_net
 from cgtl_lr.policies.ltr import LearnedThrowReference
 
 
-class PositionEncoder(nn.Module):
-    """p = (p_x, p_y) -> one fully connected layer to h*w values -> a 1 x h x w map G_p."""
+class FailureMemory:
+    """Grasps that failed in the scene as it still is: a greedy policy must not try them again.
 
-    def __init__(self, h: int, w: int):
-        super().__init__()
-        self.h, self.w = h, w
-        self.fc = nn.Linear(2, h * w)
+    A grasp failed when no throw followed it. It stays forbidden (with its neighbours: `radius`
+    pixels, one rotation step either way) while the heightmap around it is unchanged; when the
+    failed grasp (or a later one) moved something there, it may be tried again.
+    """
 
-    def forward(self, target_xy: Tensor) -> Tensor:
-        return torch.relu(self.fc(target_xy)).view(-1, 1, self.h, self.w)
+    def __init__(self, radius: int = 4, window: int = 24, changed_height: float = 0.002,
+                 changed_share: float = 0.02):
+        self.radius, self.window = radius, window
+        self.changed_height, self.changed_share = changed_height, changed_share
+        self.failed: list[tuple[GraspDecision, np.ndarray]] = []
+        self.pending: tuple[GraspDecision, np.ndarray] | None = None
 
+    def clear(self) -> None:
+        self.failed, self.pending = [], None
 
-class AffordanceDecoder(nn.Module):
-    """Features -> a per-pixel, per-channel map of `size` x `size` (the Q_g / Q_t decoder).
+    def tried(self, decision: GraspDecision, depth: np.ndarray) -> None:
+        self.pending = (decision, depth)
 
-    Two x2 upsamplings, each followed by a 3 x 3 convolution (paper: G-Net's decoder up-scales
-    twice with learned layers, then interpolates to the input size). Bilinear upsampling and a
-    convolution rather than stride-2 transposed convolutions: with those, every feature cell
-    stamped the same learned kernel onto Q_g, and after a short training Q_g was that lattice,
-    the same in every scene.
+    def held(self) -> None:
+        """The last grasp lifted something (a throw follows)."""
+        self.pending = None
 
-    `depth_shortcut` (G-Net, `decoder_depth_shortcut`): the depth heightmap, max-pooled to the
-    decoder's 4x grid, joins the decoder there, followed by two 5 x 5 convolutions (they see
-    +-4 cells, about the open fingers' +-4.7 cm). A randomly initialised stride-32 encoder
-    learns where objects are only slowly; this gives the grasp Q local geometry (is there an
-    object here, is there room for the fingers at this angle) from the first updates. The
-    paper's decoder sees G_u and G_p only; see policies/README.md.
+    def _window(self, decision: GraspDecision, size: int):
+        u, v = decision.pixel
+        w = self.window
+        return slice(max(0, v - w), min(size, v + w + 1)), slice(max(0, u - w), min(size, u + w + 1))
 
-    The 1 x 1 output convolution runs before the final bilinear upsample: both are linear per
-    pixel and per channel, so the order changes nothing but the cost."""
-
-    def __init__(self, in_channels: int, out_channels: int, size: int, depth_shortcut: bool = False,
-                 depth_scale: float = 0.1):
-        super().__init__()
-        self.up = nn.Sequential(
-            nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False),
-            nn.Conv2d(in_channels, 64, kernel_size=3, padding=1), nn.ReLU(inplace=True),
-            nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False),
-            nn.Conv2d(64, 32, kernel_size=3, padding=1), nn.ReLU(inplace=True))
-        self.depth_shortcut = depth_shortcut
-        self.depth_scale = depth_scale
-        if depth_shortcut:
-            self.local = nn.Sequential(
-                nn.Conv2d(32 + 1, 32, kernel_size=5, padding=2), nn.ReLU(inplace=True),
-                nn.Conv2d(32, 32, kernel_size=5, padding=2), nn.ReLU(inplace=True))
-        self.head = nn.Conv2d(32, out_channels, kernel_size=1)
-        self.size = size
-
-    def forward(self, features: Tensor, depth: Tensor | None = None) -> Tensor:
-        x = self.up(features)
-        if self.depth_shortcut:
-            if depth is None:
-                raise ValueError("depth: this decoder has a depth shortcut and needs the heightmap")
-            d = F.adaptive_max_pool2d(depth / self.depth_scale, x.shape[-2:])
-            x = self.local(torch.cat([x, d.to(x.dtype)], dim=1))
-        return F.interpolate(self.head(x), size=(self.size, self.size), mode="bilinear", align_corners=False)
-
-
-class GNet(nn.Module):
-    def __init__(self, cfg: C.CGTLConfig):
-        super().__init__()
-        self.image_encoder = RGBDEncoder(cfg.backbone, cfg.pretrained_backbone_weights,
-                                         resolution=cfg.encoder_resolution)
-        side = -(-cfg.encoder_resolution // 32)  # the trunk's stride-32 feature map
-        self.position_encoder = PositionEncoder(side, side)
-        c = cfg.fusion_channels
-        self.fusion = nn.Sequential(
-            nn.Conv2d(self.image_encoder.out_channels + 1, 2 * c, kernel_size=1), nn.ReLU(inplace=True),
-            nn.Conv2d(2 * c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
-        self.decoder = AffordanceDecoder(c, cfg.rotations, cfg.image_size,
-                                         depth_shortcut=cfg.decoder_depth_shortcut)
-
-    def encode(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
-        """The shared features G_u and G_p (MTC-Net reuses them)."""
-        return self.image_encoder(color, depth), self.position_encoder(target_xy)
-
-    def forward(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        g_u, g_p = self.encode(color, depth, target_xy)
-        q_g = self.decoder(self.fusion(torch.cat([g_u, g_p], dim=1)), depth)
-        return q_g, g_u, g_p
-
-
-class MTCNet(nn.Module):
-    def __init__(self, cfg: C.CGTLConfig, are_channels: int):
-        super().__init__()
-        self.cfg = cfg
-        side = -(-cfg.encoder_resolution // 32)
-        self.side = side
-        if not cfg.shared_encoders:  # CGTL-I: its own image and position encoders
-            self.image_encoder = RGBDEncoder(cfg.backbone, cfg.pretrained_backbone_weights,
-                                             resolution=cfg.encoder_resolution)
-            self.position_encoder = PositionEncoder(side, side)
-            image_channels = self.image_encoder.out_channels
-        else:
-            image_channels = 512 if cfg.backbone in ("resnet18", "resnet34") else 2048
-        channels = image_channels + 1  # G_u and G_p
-        if cfg.mtc_uses_grasp_affordance:
-            # Grasp-affordance encoder: two strided convolutions and a ReLU, Q_g -> G_g.
-            self.affordance_encoder = nn.Sequential(
-                nn.Conv2d(cfg.rotations, 32, kernel_size=8, stride=8), nn.ReLU(inplace=True),
-                nn.Conv2d(32, 64, kernel_size=3, padding=1), nn.ReLU(inplace=True))
-            channels += 64
-        if cfg.mtc_uses_are_features:
-            channels += are_channels
-        c = cfg.fusion_channels
-        self.fusion = nn.Sequential(
-            nn.Conv2d(channels, 2 * c, kernel_size=1), nn.ReLU(inplace=True),
-            nn.Conv2d(2 * c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
-        tiled = 2 + (1 if cfg.mtc_uses_mass else 0)  # p_x, p_y and (maybe) m, tiled
-        self.fusion2 = nn.Sequential(
-            nn.Conv2d(c + tiled, c, kernel_size=3, padding=1), nn.ReLU(inplace=True),
-            nn.Conv2d(c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
-        self.decoder = AffordanceDecoder(c, cfg.compensation_bins, cfg.image_size)
-
-    def forward(self, *, color: Tensor, depth: Tensor, target_xy: Tensor, mass: Tensor,
-                g_u: Tensor | None, g_p: Tensor | None, q_g: Tensor | None,
-                k_u: Tensor | None) -> Tensor:
-        if not self.cfg.shared_encoders:
-            g_u, g_p = self.image_encoder(color, depth), self.position_encoder(target_xy)
-        parts = [g_u, g_p]
-        if self.cfg.mtc_uses_grasp_affordance:
-            g_g = self.affordance_encoder(q_g)
-            parts.append(F.adaptive_avg_pool2d(g_g, g_u.shape[-2:]))
-        if self.cfg.mtc_uses_are_features:
-            parts.append(F.adaptive_avg_pool2d(k_u, g_u.shape[-2:]))
-        l_feat = self.fusion(torch.cat(parts, dim=1))
-        b, _, h, w = l_feat.shape
-        tiles = [target_xy[:, :1], target_xy[:, 1:2]]
-        if self.cfg.mtc_uses_mass:
-            tiles.append(mass.reshape(-1, 1) / 0.1)
-        tiled = torch.cat(tiles, dim=1).view(b, -1, 1, 1).expand(-1, -1, h, w)
-        return self.decoder(self.fusion2(torch.cat([l_feat, tiled], dim=1)))
+    def forbidden(self, depth: np.ndarray, rotations: int) -> list[tuple[int, slice, slice]]:
+        """(rotation, rows, columns) blocks the next grasp must avoid in scene `depth`."""
+        if self.pending is not None:  # no throw since the last grasp: it failed
+            self.failed.append(self.pending)
+            self.pending = None
+        blocks = []
+        size = depth.shape[0]
+        self.failed = [(d, before) for d, before in self.failed
+                       if np.mean(np.abs(before[self._window(d, size)] - depth[self._window(d, size)])
+                                  > self.changed_height) <= self.changed_share]
+        for d, _ in self.failed:
+            u, v = d.pixel
+            rows = slice(max(0, v - self.radius), v + self.radius + 1)
+            cols = slice(max(0, u - self.radius), u + self.radius + 1)
+            blocks += [((d.rotation + k) % rotations, rows, cols) for k in (-1, 0, 1)]
+        return blocks
 
 
 def _to_tensors(observation: dict, device) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -183,7 +86,7 @@ class CGTLPolicy(PreTrainedPolicy):
     def __init__(self, config: C.CGTLConfig, **kwargs):
         super().__init__(config)
         self.config = config
-        self.gnet = GNet(config)
+        self.gnet = make_grasp_net(config)
         self.are_net = None
         if config.reference == "ltr" or (config.compensation and config.mtc_uses_are_features):
             from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy
@@ -195,7 +98,9 @@ class CGTLPolicy(PreTrainedPolicy):
                 p.requires_grad_(False)
             self.ltr = LearnedThrowReference(self.are_net)
         are_channels = self.are_net.encoder.out_channels if self.are_net is not None else 0
-        self.mtc = MTCNet(config, are_channels) if config.compensation else None
+        grasp_channels = getattr(self.gnet, "feature_channels", None) or self.gnet.image_encoder.out_channels
+        self.mtc = (MTCNet(config, are_channels, grasp_channels, grasp_has_position=config.backbone != "fcn")
+                    if config.compensation else None)
         self.register_buffer("compensations", torch.tensor(config.compensation_values()),
                              persistent=False)
         # NHWC convolutions: a decision is 1.4x faster on a 2-core CPU (bench_policy.py) and
@@ -204,6 +109,7 @@ class CGTLPolicy(PreTrainedPolicy):
         self.epsilon = 0.0  # exploration rate of choose_grasp / choose_throw (set by the trainer)
         self.rng = np.random.default_rng(0)
         self._cache: tuple | None = None  # the last observation's network outputs
+        self.memory = FailureMemory()  # grasps that failed in the scene as it is (no_repeat)
 
     # ---------------------------------------------------------------- the two Q-networks
     def grasp_q(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -221,7 +127,7 @@ class CGTLPolicy(PreTrainedPolicy):
             with torch.no_grad():
                 k_u = self.are_net.image_features(color, depth)
         return self.mtc(color=color, depth=depth, target_xy=target_xy, mass=mass,
-                        g_u=g_u.detach(), g_p=g_p.detach(), q_g=q_g.detach(), k_u=k_u)
+                        g_u=g_u.detach(), g_p=None if g_p is None else g_p.detach(), q_g=q_g.detach(), k_u=k_u)
 
     def grasp_mask(self, depth: Tensor) -> Tensor:
         """Pixels the grasp agent may choose: the bin's contents, not its empty floor."""
@@ -251,8 +157,10 @@ class CGTLPolicy(PreTrainedPolicy):
 
     # --------------------------------------------------------------- the policy protocol
     def reset(self, seed: int | None = None) -> None:
+        """A new bin session: a fresh failure memory (and random stream, given a seed)."""
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+        self.memory.clear()
 
     @torch.inference_mode()
     def choose_grasp(self, observation: dict) -> GraspDecision:
@@ -260,15 +168,26 @@ class CGTLPolicy(PreTrainedPolicy):
         allowed = self.grasp_mask(out["depth"])[0, 0]
         if not bool(allowed.any()):
             allowed = torch.ones_like(allowed)
+        depth = np.asarray(observation["depth"], np.float32).reshape(allowed.shape)
+        blocks = self.memory.forbidden(depth, self.config.rotations) if self.config.no_repeat else []
         if self.rng.random() < self.epsilon:  # explore: a random rotation on a random object pixel
             vs, us = torch.nonzero(allowed, as_tuple=True)
             i = int(self.rng.integers(len(vs)))
-            return GraspDecision((int(us[i]), int(vs[i])), int(self.rng.integers(self.config.rotations)))
-        q = out["q_g"][0].masked_fill(~allowed[None], float("-inf"))
-        flat = int(torch.argmax(q))
-        rotation, rest = divmod(flat, q.shape[1] * q.shape[2])
-        v, u = divmod(rest, q.shape[2])
-        return GraspDecision((u, v), rotation)
+            decision = GraspDecision((int(us[i]), int(vs[i])), int(self.rng.integers(self.config.rotations)))
+        else:
+            q = out["q_g"][0].masked_fill(~allowed[None], float("-inf"))
+            if blocks:
+                q = q.clone()
+                for rotation, rows, cols in blocks:
+                    q[rotation, rows, cols] = float("-inf")
+                if not bool(torch.isfinite(q).any()):  # everything tried: back to the plain argmax
+                    q = out["q_g"][0].masked_fill(~allowed[None], float("-inf"))
+            flat = int(torch.argmax(q))
+            rotation, rest = divmod(flat, q.shape[1] * q.shape[2])
+            v, u = divmod(rest, q.shape[2])
+            decision = GraspDecision((u, v), rotation)
+        self.memory.tried(decision, depth)
+        return decision
 
     def reference_speed(self, observation: dict, grasp: GraspDecision, geometry: dict) -> float:
         """v_r of this method: LTR (ARE-Net's k with PE-AD), the ideal projectile (PE-AD at
@@ -287,6 +206,7 @@ class CGTLPolicy(PreTrainedPolicy):
 
     @torch.inference_mode()
     def choose_throw(self, observation: dict, grasp: GraspDecision, geometry: dict) -> ThrowDecision:
+        self.memory.held()
         v_r = self.reference_speed(observation, grasp, geometry)
         if self.mtc is None:
             return ThrowDecision(speed=v_r, reference_speed=v_r, compensation_speed=0.0)

@@ -1,0 +1,181 @@
+"""The networks of the CGTL policies (paper Figs. 3-4), besides the CPU G-Net (grasp_fcn.py).
+
+G-Net, the paper's encoder-decoder (`backbone: resnet18 | resnet34 | resnet50`):
+    RGB-D --shared image encoder--> G_u (7 x 7)     p = (p_x, p_y) --FC 49--> G_p (7 x 7)
+    [G_u, G_p] --fusion convs--> --2 (upsample, conv) [+ depth shortcut] + upsample--> Q_g: 18 rotations x 224 x 224
+    g = argmax over rotation and pixel (one forward pass; no rotated copies of the input)
+
+MTC-Net (throw agent), a Q-network over discrete compensation velocities:
+    Q_g --grasp-affordance encoder (2 convs)--> G_g;  G_u, G_p (G-Net's, frozen) or its own;
+    ARE-Net's image features k_u;  [k_u, G_u, G_p, G_g] --fusion--> l
+    [l, p_x, p_y, m tiled] --fusion--> --decoder--> Q_t: K compensations x 224 x 224
+    v_c = the best compensation at the grasp pixel;  ||v|| = v_r + v_c  (Eq. 9)
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from cgtl_lr.policies.backbones import RGBDEncoder
+from cgtl_lr.policies.cgtl import configuration_cgtl as C
+from cgtl_lr.policies.cgtl.grasp_fcn import OrientedGraspFCN, RotatedGraspNet
+
+
+class PositionEncoder(nn.Module):
+    """p = (p_x, p_y) -> one fully connected layer to h*w values -> a 1 x h x w map G_p."""
+
+    def __init__(self, h: int, w: int):
+        super().__init__()
+        self.h, self.w = h, w
+        self.fc = nn.Linear(2, h * w)
+
+    def forward(self, target_xy: Tensor) -> Tensor:
+        return torch.relu(self.fc(target_xy)).view(-1, 1, self.h, self.w)
+
+
+class AffordanceDecoder(nn.Module):
+    """Features -> a per-pixel, per-channel map of `size` x `size` (the Q_g / Q_t decoder).
+
+    Two x2 upsamplings, each followed by a 3 x 3 convolution (paper: G-Net's decoder up-scales
+    twice with learned layers, then interpolates to the input size). Bilinear upsampling and a
+    convolution rather than stride-2 transposed convolutions: with those, every feature cell
+    stamped the same learned kernel onto Q_g, and after a short training Q_g was that lattice,
+    the same in every scene.
+
+    `depth_shortcut` (G-Net, `decoder_depth_shortcut`): the depth heightmap, max-pooled to the
+    decoder's 4x grid, joins the decoder there, followed by two 5 x 5 convolutions (they see
+    +-4 cells, about the open fingers' +-4.7 cm). A randomly initialised stride-32 encoder
+    learns where objects are only slowly; this gives the grasp Q local geometry (is there an
+    object here, is there room for the fingers at this angle) from the first updates. The
+    paper's decoder sees G_u and G_p only; see policies/README.md.
+
+    The 1 x 1 output convolution runs before the final bilinear upsample: both are linear per
+    pixel and per channel, so the order changes nothing but the cost."""
+
+    def __init__(self, in_channels: int, out_channels: int, size: int, depth_shortcut: bool = False,
+                 depth_scale: float = 0.1):
+        super().__init__()
+        self.up = nn.Sequential(
+            nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False),
+            nn.Conv2d(in_channels, 64, kernel_size=3, padding=1), nn.ReLU(inplace=True),
+            nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False),
+            nn.Conv2d(64, 32, kernel_size=3, padding=1), nn.ReLU(inplace=True))
+        self.depth_shortcut = depth_shortcut
+        self.depth_scale = depth_scale
+        if depth_shortcut:
+            self.local = nn.Sequential(
+                nn.Conv2d(32 + 1, 32, kernel_size=5, padding=2), nn.ReLU(inplace=True),
+                nn.Conv2d(32, 32, kernel_size=5, padding=2), nn.ReLU(inplace=True))
+        self.head = nn.Conv2d(32, out_channels, kernel_size=1)
+        self.size = size
+
+    def forward(self, features: Tensor, depth: Tensor | None = None) -> Tensor:
+        x = self.up(features)
+        if self.depth_shortcut:
+            if depth is None:
+                raise ValueError("depth: this decoder has a depth shortcut and needs the heightmap")
+            d = F.adaptive_max_pool2d(depth / self.depth_scale, x.shape[-2:])
+            x = self.local(torch.cat([x, d.to(x.dtype)], dim=1))
+        return F.interpolate(self.head(x), size=(self.size, self.size), mode="bilinear", align_corners=False)
+
+
+class GNet(nn.Module):
+    def __init__(self, cfg: C.CGTLConfig):
+        super().__init__()
+        self.image_encoder = RGBDEncoder(cfg.backbone, cfg.pretrained_backbone_weights,
+                                         resolution=cfg.encoder_resolution)
+        side = -(-cfg.encoder_resolution // 32)  # the trunk's stride-32 feature map
+        self.position_encoder = PositionEncoder(side, side)
+        c = cfg.fusion_channels
+        self.fusion = nn.Sequential(
+            nn.Conv2d(self.image_encoder.out_channels + 1, 2 * c, kernel_size=1), nn.ReLU(inplace=True),
+            nn.Conv2d(2 * c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
+        self.decoder = AffordanceDecoder(c, cfg.rotations, cfg.image_size,
+                                         depth_shortcut=cfg.decoder_depth_shortcut)
+
+    def encode(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
+        """The shared features G_u and G_p (MTC-Net reuses them)."""
+        return self.image_encoder(color, depth), self.position_encoder(target_xy)
+
+    def forward(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        g_u, g_p = self.encode(color, depth, target_xy)
+        q_g = self.decoder(self.fusion(torch.cat([g_u, g_p], dim=1)), depth)
+        return q_g, g_u, g_p
+
+
+class MTCNet(nn.Module):
+    """Q_t over K compensations per pixel, from G-Net's features (or its own encoders: CGTL-I),
+    Q_g, ARE-Net's features, the target and the mass (see the module docstring).
+
+    `grasp_channels`, `grasp_has_position`: what G-Net's `forward` gives as G_u and G_p (the
+    paper's G-Net: 512 channels and a position map; the CPU G-Net: its bottleneck features,
+    the target already inside them, no G_p)."""
+
+    def __init__(self, cfg: C.CGTLConfig, are_channels: int, grasp_channels: int, grasp_has_position: bool):
+        super().__init__()
+        self.cfg = cfg
+        if not cfg.shared_encoders:  # CGTL-I: its own image and position encoders
+            if cfg.backbone == "fcn":
+                self.image_encoder = OrientedGraspFCN(1, cfg.grasp_width)
+                self.position_encoder = None
+                image_channels, has_position = self.image_encoder.feature_channels, False
+            else:
+                side = -(-cfg.encoder_resolution // 32)
+                self.image_encoder = RGBDEncoder(cfg.backbone, cfg.pretrained_backbone_weights,
+                                                 resolution=cfg.encoder_resolution)
+                self.position_encoder = PositionEncoder(side, side)
+                image_channels, has_position = self.image_encoder.out_channels, True
+        else:
+            image_channels, has_position = grasp_channels, grasp_has_position
+        channels = image_channels + (1 if has_position else 0)  # G_u and G_p
+        if cfg.mtc_uses_grasp_affordance:
+            # Grasp-affordance encoder: two strided convolutions and a ReLU, Q_g -> G_g.
+            self.affordance_encoder = nn.Sequential(
+                nn.Conv2d(cfg.rotations, 32, kernel_size=8, stride=8), nn.ReLU(inplace=True),
+                nn.Conv2d(32, 64, kernel_size=3, padding=1), nn.ReLU(inplace=True))
+            channels += 64
+        if cfg.mtc_uses_are_features:
+            channels += are_channels
+        c = cfg.fusion_channels
+        self.fusion = nn.Sequential(
+            nn.Conv2d(channels, 2 * c, kernel_size=1), nn.ReLU(inplace=True),
+            nn.Conv2d(2 * c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
+        tiled = 2 + (1 if cfg.mtc_uses_mass else 0)  # p_x, p_y and (maybe) m, tiled
+        self.fusion2 = nn.Sequential(
+            nn.Conv2d(c + tiled, c, kernel_size=3, padding=1), nn.ReLU(inplace=True),
+            nn.Conv2d(c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
+        self.decoder = AffordanceDecoder(c, cfg.compensation_bins, cfg.image_size)
+
+    def own_features(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor | None]:
+        if self.position_encoder is None:  # the CPU encoder sees depth (scaled as G-Net's) and the target
+            return self.image_encoder(depth / 0.05, target_xy)[1], None
+        return self.image_encoder(color, depth), self.position_encoder(target_xy)
+
+    def forward(self, *, color: Tensor, depth: Tensor, target_xy: Tensor, mass: Tensor,
+                g_u: Tensor | None, g_p: Tensor | None, q_g: Tensor | None,
+                k_u: Tensor | None) -> Tensor:
+        if not self.cfg.shared_encoders:
+            g_u, g_p = self.own_features(color, depth, target_xy)
+        parts = [g_u] if g_p is None else [g_u, g_p]
+        if self.cfg.mtc_uses_grasp_affordance:
+            g_g = self.affordance_encoder(q_g)
+            parts.append(F.adaptive_avg_pool2d(g_g, g_u.shape[-2:]))
+        if self.cfg.mtc_uses_are_features:
+            parts.append(F.adaptive_avg_pool2d(k_u, g_u.shape[-2:]))
+        l_feat = self.fusion(torch.cat(parts, dim=1))
+        b, _, h, w = l_feat.shape
+        tiles = [target_xy[:, :1], target_xy[:, 1:2]]
+        if self.cfg.mtc_uses_mass:
+            tiles.append(mass.reshape(-1, 1) / 0.1)
+        tiled = torch.cat(tiles, dim=1).view(b, -1, 1, 1).expand(-1, -1, h, w)
+        return self.decoder(self.fusion2(torch.cat([l_feat, tiled], dim=1)))
+
+
+def make_grasp_net(cfg: C.CGTLConfig) -> nn.Module:
+    """G-Net of `cfg.backbone`: the CPU network on rotated heightmaps (fcn), or the paper's."""
+    if cfg.backbone == "fcn":
+        return RotatedGraspNet(cfg.rotations, resolution=cfg.grasp_resolution, width=cfg.grasp_width,
+                               use_color=cfg.grasp_use_color, q_max=cfg.grasp_q_max())
+    return GNet(cfg)

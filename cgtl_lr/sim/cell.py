@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from cgtl_lr.paths import MODELS_ROOT
+from cgtl_lr.physics import GRAVITY
 from cgtl_lr.sim.config import SceneConfig
 from cgtl_lr.sim.kinematics import JOINT_NAMES
 from cgtl_lr.sim.objects import ObjectSpec
@@ -244,6 +245,7 @@ def drop_poses(cfg: SceneConfig, objects: list[ObjectSpec], rng: np.random.Gener
 def build_cell(cfg: SceneConfig, objects: list[ObjectSpec], rng: np.random.Generator) -> Cell:
     spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     spec.option.timestep = cfg.timestep
+    spec.option.gravity = [0.0, 0.0, -GRAVITY]
     gripper = spec.actuator("gripper")
     gripper.gear[0] = cfg.gripper.grip_force
     _add_bin(spec, cfg)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-GRAVITY = 9.81
+from cgtl_lr.physics import GRAVITY
 
 
 def mass_from_wrench(tare: np.ndarray, loaded: np.ndarray, g: float = GRAVITY) -> float:

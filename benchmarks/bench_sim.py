@@ -15,6 +15,7 @@ import platform
 import time
 
 import cgtl_lr  # noqa: F401
+from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.scripted import HeuristicPolicy
 from cgtl_lr.sim.config import SceneConfig
 from cgtl_lr.sim.simulator import GraspThrowSimulator
@@ -48,7 +49,9 @@ def main() -> None:
             if grasp.success:
                 grasps += 1
                 target = sim.compartment_target(attempts % 8)
-                throw = sim.throw(target, sim.ideal_speed(target), attempts % 8)
+                geo = sim.throw_geometry(target)  # drag-free speed: PE-AD at k = 0
+                speed = release_speed(geo["distance"], geo["height"], 1.0, 0.0, geo["elevation"])
+                throw = sim.throw(target, speed, attempts % 8)
                 throws += 1
                 hits += throw.success
                 misses_in_a_row = 0

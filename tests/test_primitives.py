@@ -1,13 +1,16 @@
 """Grasp, weigh, throw, land: the primitives behave like the physical cell they stand for."""
 
+import time
+
 import numpy as np
 import pytest
 
+from cgtl_lr.physics import GRAVITY, release_speed
 from cgtl_lr.policies.scripted import HeuristicPolicy, principal_angle
-from cgtl_lr.sim import kinematics as kin
 from cgtl_lr.sim.calibration import fitted_linear_k
 from cgtl_lr.sim.config import DragConfig
 from cgtl_lr.sim.simulator import InvalidAction
+from cgtl_lr.sim.stopwatch import Stopwatch
 
 from conftest import isolated, object_pixels
 
@@ -56,7 +59,9 @@ def thrown(seen_objects):
                 break
         assert grasp.success, f"no successful grasp of {name}"
         target = sim.compartment_target(i % 8)
-        throw = sim.throw(target, 1.1 * sim.ideal_speed(target), i % 8)
+        geo = sim.throw_geometry(target)  # 10 % over the drag-free speed (PE-AD at k = 0)
+        speed = release_speed(geo["distance"], geo["height"], 1.0, 0.0, geo["elevation"])
+        throw = sim.throw(target, 1.1 * speed, i % 8)
         out[name] = (sim, grasp, throw)
     return out
 
@@ -67,7 +72,8 @@ def test_measured_mass_within_3_g_for_every_seen_object(thrown):
         assert abs(grasp.mass - true) < 0.003, f"{name}: {grasp.mass * 1000:.1f} g vs {true * 1000:.1f} g"
         # The tare carries the configured bias: the sensor is not ideal.
         gripper = sim.cell.model.body("gripper_base").id
-        weight = sim.cell.model.body_subtreemass[gripper] * 9.81
+        np.testing.assert_array_equal(sim.cell.model.opt.gravity, [0.0, 0.0, -GRAVITY])
+        weight = sim.cell.model.body_subtreemass[gripper] * GRAVITY
         assert grasp.wrench_tare[2] == pytest.approx(weight + sim.config.sensor.force_bias[2], abs=0.05)
 
 
@@ -172,3 +178,45 @@ def test_grasp_mask_is_the_grasped_object(thrown):
         ious.append((mask & truth).sum() / max(1, (mask | truth).sum()))
     assert np.median(ious) > 0.8, ious
     assert min(ious) > 0.4, ious
+
+
+def test_contact_queries_match_a_contact_by_contact_scan(seen_objects):
+    """The gripper and landing queries find exactly the contacts a plain scan finds; the
+    held object is the one touching both finger pads."""
+    sim = isolated(seen_objects["wooden_block"], seed=0)
+    model, cell = sim.cell.model, sim.cell
+    block = int(cell.object_body_ids[0])
+    gripper = set(cell.gripper_body_ids.tolist())
+
+    def scan():
+        pairs = [(int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2])) for g1, g2 in sim.data.contact.geom]
+        mine = [(c, set(p)) for c, p in enumerate(pairs) if block in p]
+        return [c for c, p in mine if p & gripper], [c for c, p in mine if not p & gripper], pairs
+
+    sim.dynamics.set_sleep(0, allowed=False)  # asleep, its contacts with the bench are not listed
+    sim.dynamics.hold(sim.dynamics.arm_q_target, 0.01)
+    on_gripper, elsewhere, _ = scan()
+    assert not on_gripper and elsewhere  # in the bin: on the bench, not in the hand
+    assert sim.contacts.gripper_query(0).indices(sim.data).tolist() == on_gripper
+    assert sim.contacts.apart_from_gripper_query(0).indices(sim.data).tolist() == elsewhere
+    assert sim.contacts.held_object(sim.data) == -1
+    timing = dict(sim.timing)
+    assert heuristic_grasp(sim, 0).success
+    assert all(sim.timing[k] > timing[k] for k in ("physics", "render", "planning"))
+    on_gripper, elsewhere, pairs = scan()
+    assert on_gripper and sim.contacts.gripper_query(0).any(sim.data)
+    assert sim.contacts.gripper_query(0).indices(sim.data).tolist() == on_gripper
+    assert sim.contacts.apart_from_gripper_query(0).indices(sim.data).tolist() == elsewhere
+    for finger in cell.finger_body_ids:
+        assert any({int(finger), block} == set(p) for p in pairs)
+    assert sim.contacts.held_object(sim.data) == 0
+
+
+def test_stopwatch_counts_a_stage_even_when_its_block_raises():
+    watch = Stopwatch()
+    with pytest.raises(ZeroDivisionError):
+        with watch("render"):
+            time.sleep(0.01)
+            1 / 0
+    assert watch.totals["render"] >= 0.01
+    assert watch.totals["physics"] == watch.totals["planning"] == 0.0

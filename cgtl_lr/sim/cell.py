@@ -20,6 +20,8 @@ from cgtl_lr.sim.objects import ObjectSpec
 
 SCENE_XML = MODELS_ROOT / "cell" / "scene.xml"
 ARM_ACTUATORS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+GRIPPER_BODIES = ("gripper_base", "left_finger", "right_finger")  # what can touch a held object
+FINGER_PADS = ("left_pad", "right_pad")  # the geoms that pinch it
 
 # Geom groups: 0 objects, 1 environment, 2 arm visuals, 3 gripper. Cameras that must not see the
 # arm (the heightmap and box cameras, as if the arm had moved out of view) render 0 and 1 only.
@@ -125,6 +127,8 @@ class Cell:
     velocity_actuators: np.ndarray
     gripper_actuator: int
     finger_qpos_adr: np.ndarray
+    gripper_body_ids: np.ndarray  # GRIPPER_BODIES
+    finger_body_ids: np.ndarray  # (left, right): the bodies carrying FINGER_PADS
     tcp_site: int
     flange_site: int
     ft_force_adr: int
@@ -290,6 +294,8 @@ def build_cell(cfg: SceneConfig, objects: list[ObjectSpec], rng: np.random.Gener
         gripper_actuator=aid("gripper"),
         finger_qpos_adr=np.array([model.jnt_qposadr[jid("left_finger_joint")],
                                   model.jnt_qposadr[jid("right_finger_joint")]], dtype=int),
+        gripper_body_ids=np.array([model.body(n).id for n in GRIPPER_BODIES], dtype=int),
+        finger_body_ids=np.array([model.geom_bodyid[model.geom(n).id] for n in FINGER_PADS], dtype=int),
         tcp_site=tcp, flange_site=flange,
         ft_force_adr=sensor_adr("ft_force"), ft_torque_adr=sensor_adr("ft_torque"),
         heightmap_camera=cam("heightmap"), landing_camera=cam("landing"), side_camera=cam("side"),

@@ -45,7 +45,7 @@
          16 workbench as a box. A plane is infinite, so only objects on the bench (the bin's
          contents) collide with it: plane contacts are analytic and far cheaper than
          box-cylinder ones. An object thrown or fallen off the bench switches to the box
-         (cgtl_lr.sim.simulator.GraspThrowSimulator._leave_bench); the surfaces are the same. -->
+         (cgtl_lr.sim.dynamics.CellDynamics.leave_bench); the surfaces are the same. -->
     <default class="object">
       <!-- condim 3 between objects; a pair takes the larger condim, so the finger pads still
            add torsional friction (condim 4) to every grasp. -->

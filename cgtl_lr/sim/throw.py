@@ -1,0 +1,255 @@
+"""The throw primitive t = (r, v, p0, alpha) and the watch on the object's flight.
+
+`throw_geometry` places a throw toward a target (paper Eqs. 1-3). `ThrowPrimitive` moves the
+held object to p0, swings it along the throw line and opens the fingers so that it leaves at
+the release point r with speed ||v||, then heads back to the bin while `FlightWatch` follows
+the object until it rests. `ThrowResult` carries what a real cell measures (the landing from
+the box camera, the wrist wrench during the throw) and, under `truth`, the physics of the
+release and the landing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cgtl_lr.sim import kinematics as kin
+from cgtl_lr.sim import planning
+from cgtl_lr.sim.actions import validate_speed
+from cgtl_lr.sim.config import SceneConfig, ThrowConfig
+from cgtl_lr.sim.contacts import GripContacts
+from cgtl_lr.sim.dynamics import HOME_Q, CellDynamics
+from cgtl_lr.sim.perception import LandingDetection, detect_landing
+from cgtl_lr.sim.sensing import CellViews, WristSensor
+from cgtl_lr.sim.stopwatch import Stopwatch
+
+WRENCH_TRACE_LENGTH = 64  # samples of the wrist wrench kept from each throw
+P0_HOLD_TIME = 0.08  # s at p0 before the swing: the payload stops swinging
+REST_SPEED = 0.02  # m/s: a landed object slower than this ...
+REST_CHECK_EVERY = 25  # ... at this many steps' interval ...
+REST_CHECKS = 3  # ... this many times in a row is at rest
+
+
+@dataclass
+class ThrowResult:
+    target: np.ndarray  # (3,) target landing position
+    target_compartment: int
+    requested_speed: float
+    executed_speed: float
+    overspeed: bool
+    max_feasible_speed: float
+    release_position: np.ndarray  # planned r
+    release_height: float  # r_z - target_z (negative: target below the release point)
+    release_distance: float  # horizontal distance from r to the target
+    azimuth: float
+    landing: LandingDetection
+    landing_before: np.ndarray  # box camera images
+    landing_after: np.ndarray
+    success: bool  # landed in the target compartment (from the detected landing position)
+    landing_error: float  # m, horizontal distance detected landing -> target (Eq. 15)
+    wrench_trace: np.ndarray  # (64, 6) wrist wrench during the throw
+    truth: dict = field(default_factory=dict)
+
+
+def throw_geometry(config: ThrowConfig, target) -> dict:
+    """Where a throw toward `target` starts and releases (paper Eqs. 1-3).
+
+    Returns p0, the azimuth alpha, the release point r, and the horizontal distance and
+    relative height from r to the target: the inputs of the projectile equations.
+    """
+    t = config
+    target = np.asarray(target, float)
+    alpha = float(np.arctan2(target[1], target[0]))
+    direction = np.array([np.cos(alpha), np.sin(alpha)])
+    p0 = np.array([*(t.p0_radius * direction), t.p0_height])
+    elev = np.deg2rad(t.elevation_deg)
+    u = np.array([np.cos(elev) * direction[0], np.cos(elev) * direction[1], np.sin(elev)])
+    release = p0 + t.release_distance * u
+    distance = float(np.linalg.norm(target[:2] - release[:2]))
+    return {"p0": p0, "azimuth": alpha, "release": release, "distance": distance,
+            "height": float(target[2] - release[2]), "elevation": elev}
+
+
+class ThrowPrimitive:
+    def __init__(self, dynamics: CellDynamics, wrist: WristSensor, views: CellViews,
+                 contacts: GripContacts, config: SceneConfig, stopwatch: Stopwatch):
+        self.dynamics, self.wrist, self.views, self.contacts = dynamics, wrist, views, contacts
+        self.config, self.stopwatch = config, stopwatch
+
+    def __call__(self, target, speed, target_compartment: int = -1) -> ThrowResult:
+        """Throw the held object toward `target` at release speed ||v|| = `speed` [m/s]."""
+        speed = validate_speed(speed)
+        cfg, dyn = self.config, self.dynamics
+        cell, d, t = dyn.cell, dyn.data, cfg.throw
+        target = np.asarray(target, float)
+        geo = throw_geometry(t, target)
+        with self.stopwatch("planning"):
+            q_p0 = self._p0_configuration(geo)
+        dyn.run(planning.joint_move(dyn.arm_q_target, q_p0, dyn.dt, cfg.grasp.speed_scale))
+        dyn.hold(q_p0, P0_HOLD_TIME)
+        before_rgb = self.views.landing_view(with_depth=False)
+        held = self.contacts.held_object(d)
+        if held < 0:
+            held = self.contacts.lifted_object(d, dyn.object_positions()[:, 2])
+        if held >= 0:
+            dyn.leave_bench(held)  # it is about to fly out past the bench's edge
+        with self.stopwatch("planning"):
+            plan = planning.plan_throw(
+                q_p0, geo["p0"], geo["azimuth"], speed, elevation=geo["elevation"],
+                release_distance=t.release_distance, acceleration_fraction=t.acceleration_fraction,
+                follow_through=t.follow_through, max_speed=t.max_speed, dt=dyn.dt,
+                tool_offset=cell.tcp_offset, release_lead_time=cfg.gripper.command_latency,
+            )
+        trace: list[np.ndarray] = []
+        release_state: dict = {}
+        open_at = plan.trajectory.events["open_gripper"]
+        peak = [0.0]
+        dof = cell.arm_dof_adr
+        on_gripper = self.contacts.gripper_query(held) if held >= 0 else None
+
+        def during_throw(k: int) -> None:
+            trace.append(self.wrist.read())
+            peak[0] = max(peak[0], float(np.max(np.abs(d.qvel[dof]) / kin.JOINT_SPEED_LIMITS)))
+            if k == open_at:
+                dyn.command_gripper(1.0)
+            if held < 0 or k < open_at:
+                return
+            touching = on_gripper.any(d)
+            if not release_state and not touching:
+                b = cell.object_body_ids[held]
+                release_state.update(
+                    time=k * dyn.dt, position=d.xipos[b].copy(), velocity=d.cvel[b, 3:].copy(),
+                    tcp=d.site_xpos[cell.tcp_site].copy(), recontact=False)
+            elif release_state and touching:
+                release_state["recontact"] = True  # the fingers hit it again after the release
+
+        dyn.run(plan.trajectory, on_step=during_throw)
+        # Head back over the bin while the object is in the air.
+        back = planning.joint_move(plan.trajectory.q[-1], HOME_Q, dyn.dt, cfg.grasp.speed_scale)
+        landing_truth = FlightWatch(dyn, self.contacts, held, t.flight_timeout).follow(back)
+        after_rgb, after_dist = self.views.landing_view()
+        detection = detect_landing(before_rgb, after_rgb, after_dist, self.views.landing_camera())
+        if detection.detected:
+            landed_compartment = cell.box.compartment_of(detection.position[:2])
+            error = float(np.linalg.norm(detection.position[:2] - target[:2]))
+        else:
+            landed_compartment, error = -1, float("nan")
+        success = bool(detection.detected and target_compartment >= 0
+                       and landed_compartment == target_compartment)
+        trace_arr = np.array(trace) if trace else np.zeros((1, 6))
+        idx = np.linspace(0, len(trace_arr) - 1, WRENCH_TRACE_LENGTH).round().astype(int)
+        truth = {
+            "thrown_object": held,
+            "object_name": cell.objects[held].name if held >= 0 else "",
+            "release": release_state,
+            "detected_compartment": landed_compartment,
+            "peak_joint_speed_ratio": peak[0],  # measured max |qd| / limit during the throw
+            **landing_truth,
+        }
+        dyn.command_gripper(1.0, immediate=True)
+        if held >= 0:
+            dyn.set_sleep(held, allowed=True)
+        return ThrowResult(
+            target=target, target_compartment=target_compartment, requested_speed=speed,
+            executed_speed=plan.executed_speed, overspeed=plan.overspeed,
+            max_feasible_speed=plan.max_feasible_speed, release_position=plan.release_position,
+            release_height=geo["height"], release_distance=geo["distance"], azimuth=geo["azimuth"],
+            landing=detection, landing_before=before_rgb, landing_after=after_rgb,
+            success=success, landing_error=error, wrench_trace=trace_arr[idx], truth=truth,
+        )
+
+    def _p0_configuration(self, geo: dict) -> np.ndarray:
+        """Joint configuration at p0: finger closing axis across the throw, the tool cocked
+        back by the wind-up angle (it flicks forward through the throw, see plan_throw)."""
+        cell = self.dynamics.cell
+        seed = HOME_Q.copy()
+        seed[0] = HOME_Q[0] + geo["azimuth"] - np.arctan2(cell.bin_center[1], cell.bin_center[0])
+        current = self.dynamics.arm_q_target
+        best = None
+        wind_up = np.deg2rad(self.config.throw.wind_up_deg)
+        for sign in (1.0, -1.0):
+            rot = planning.top_down_rotation(geo["azimuth"] + sign * np.pi / 2, wind_up,
+                                             geo["azimuth"] + np.pi / 2)
+            q = planning.solve_pose(planning.pose(rot, geo["p0"]), [seed], cell.tcp_offset)
+            q = kin.nearest_equivalent(q, current)
+            cost = float(np.abs(q - current).max())
+            if best is None or cost < best[0]:
+                best = (cost, q)
+        return best[1]
+
+
+class FlightWatch:
+    """Follows thrown object `obj` (-1: none) to its first contact with anything but the
+    gripper, then until it rests or `timeout` seconds pass since the release's end."""
+
+    def __init__(self, dynamics: CellDynamics, contacts: GripContacts, obj: int, timeout: float):
+        self.dynamics, self.timeout, self.obj = dynamics, timeout, obj
+        self.steps = 0
+        self.first: dict = {}  # first_contact, flight_time, com_at_first_contact
+        self.still = 0  # rest checks in a row the object passed
+        if obj >= 0:
+            self.body = int(dynamics.cell.object_body_ids[obj])
+            self._landed = contacts.apart_from_gripper_query(obj)
+
+    def follow(self, arm_path: planning.JointTrajectory) -> dict:
+        """Simulate until the object rests; its first contact and resting place.
+
+        The arm does not wait for the landing: it follows `arm_path` (back toward the bin)
+        while the object flies, as a real cell would, then holds.
+        """
+        dyn = self.dynamics
+        if self.obj < 0:
+            dyn.run(arm_path)
+            return {"first_contact": np.full(3, np.nan), "rest_position": np.full(3, np.nan),
+                    "rest_compartment": -1, "flight_time": float("nan"),
+                    "com_at_first_contact": np.full(3, np.nan)}
+        done = [False]
+
+        def on_step(_k: int) -> bool:
+            done[0] = self._watch(1)
+            return done[0]
+
+        dyn.run(arm_path, on_step=on_step)
+        q_end = arm_path.q[-1]
+        remaining = self.timeout - self.steps * dyn.dt
+        if not done[0] and not self.first and remaining > 0:  # still in the air: step by step
+            dyn.hold(q_end, remaining, on_chunk=lambda n: self._watch(1), chunk=1)
+        remaining = self.timeout - self.steps * dyn.dt
+        if self.first and self.still < REST_CHECKS and remaining > 0:
+            dyn.hold(q_end, remaining, on_chunk=lambda n: self._watch(REST_CHECK_EVERY),
+                     chunk=REST_CHECK_EVERY)
+        rest = dyn.data.xipos[self.body].copy()
+        box = dyn.cell.box
+        in_box = rest[2] < box.floor_height + self.dynamics.config.box.wall_height
+        first = self.first
+        return {
+            "first_contact": first.get("first_contact", np.full(3, np.nan)),
+            "flight_time": first.get("flight_time", float("nan")),
+            "com_at_first_contact": first.get("com_at_first_contact", np.full(3, np.nan)),
+            "rest_position": rest,
+            "rest_compartment": box.compartment_of(rest[:2]) if in_box else -1,
+        }
+
+    def _touched_down(self) -> None:
+        """Record the object's first contact with anything but the gripper, if it has one."""
+        d = self.dynamics.data
+        index = self._landed.indices(d)
+        if index.size:
+            c = index[0]
+            self.first.update(first_contact=d.contact.pos[c].copy(),
+                              flight_time=self.steps * self.dynamics.dt,
+                              com_at_first_contact=d.xipos[self.body].copy())
+
+    def _watch(self, n: int) -> bool:
+        """After `n` more steps: once per step in flight, every REST_CHECK_EVERY steps after
+        the touch-down. True once at rest (or out of time)."""
+        dyn = self.dynamics
+        self.steps += n
+        if not self.first:
+            self._touched_down()
+            return self.steps * dyn.dt >= self.timeout
+        if self.steps % REST_CHECK_EVERY < n or n >= REST_CHECK_EVERY:
+            speed = np.linalg.norm(dyn.data.cvel[self.body, 3:])
+            self.still = self.still + 1 if speed < REST_SPEED else 0
+        return self.still >= REST_CHECKS or self.steps * dyn.dt >= self.timeout

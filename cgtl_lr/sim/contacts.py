@@ -34,11 +34,10 @@ class ContactQuery:
     def indices(self, data: mujoco.MjData) -> np.ndarray:
         """Indices into `data.contact` of the matching contacts, in MuJoCo's order."""
         geoms = data.contact.geom
-        return np.flatnonzero(self._hit[geoms[:, 0], geoms[:, 1]])
+        return self._hit[geoms[:, 0], geoms[:, 1]].nonzero()[0]
 
     def any(self, data: mujoco.MjData) -> bool:
-        geoms = data.contact.geom
-        return bool(self._hit[geoms[:, 0], geoms[:, 1]].any())
+        return self.indices(data).size > 0
 
     def pairs(self, data: mujoco.MjData) -> np.ndarray:
         """(k, 2) body ids of the matching contacts, each oriented (side_a, side_b)."""

@@ -13,12 +13,15 @@ import mujoco
 import numpy as np
 
 from cgtl_lr.paths import MODELS_ROOT
+from cgtl_lr.physics import GRAVITY
 from cgtl_lr.sim.config import SceneConfig
 from cgtl_lr.sim.kinematics import JOINT_NAMES
 from cgtl_lr.sim.objects import ObjectSpec
 
 SCENE_XML = MODELS_ROOT / "cell" / "scene.xml"
 ARM_ACTUATORS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+GRIPPER_BODIES = ("gripper_base", "left_finger", "right_finger")  # what can touch a held object
+FINGER_PADS = ("left_pad", "right_pad")  # the geoms that pinch it
 
 # Geom groups: 0 objects, 1 environment, 2 arm visuals, 3 gripper. Cameras that must not see the
 # arm (the heightmap and box cameras, as if the arm had moved out of view) render 0 and 1 only.
@@ -124,6 +127,8 @@ class Cell:
     velocity_actuators: np.ndarray
     gripper_actuator: int
     finger_qpos_adr: np.ndarray
+    gripper_body_ids: np.ndarray  # GRIPPER_BODIES
+    finger_body_ids: np.ndarray  # (left, right): the bodies carrying FINGER_PADS
     tcp_site: int
     flange_site: int
     ft_force_adr: int
@@ -244,6 +249,7 @@ def drop_poses(cfg: SceneConfig, objects: list[ObjectSpec], rng: np.random.Gener
 def build_cell(cfg: SceneConfig, objects: list[ObjectSpec], rng: np.random.Generator) -> Cell:
     spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     spec.option.timestep = cfg.timestep
+    spec.option.gravity = [0.0, 0.0, -GRAVITY]
     gripper = spec.actuator("gripper")
     gripper.gear[0] = cfg.gripper.grip_force
     _add_bin(spec, cfg)
@@ -288,6 +294,8 @@ def build_cell(cfg: SceneConfig, objects: list[ObjectSpec], rng: np.random.Gener
         gripper_actuator=aid("gripper"),
         finger_qpos_adr=np.array([model.jnt_qposadr[jid("left_finger_joint")],
                                   model.jnt_qposadr[jid("right_finger_joint")]], dtype=int),
+        gripper_body_ids=np.array([model.body(n).id for n in GRIPPER_BODIES], dtype=int),
+        finger_body_ids=np.array([model.geom_bodyid[model.geom(n).id] for n in FINGER_PADS], dtype=int),
         tcp_site=tcp, flange_site=flange,
         ft_force_adr=sensor_adr("ft_force"), ft_torque_adr=sensor_adr("ft_torque"),
         heightmap_camera=cam("heightmap"), landing_camera=cam("landing"), side_camera=cam("side"),

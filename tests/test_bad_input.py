@@ -74,7 +74,7 @@ def test_box_region_comes_from_the_cell_and_keeps_the_papers_splits():
     # than the arm can do (those throws run at its limit, flagged overspeed): only the nearest
     # compartment must be in drag-free range.
     far = region.layout((0.0, 0.30), 0.0)
-    needed = [region.sim.ideal_speed(far.compartment_center(i)) for i in range(far.num_compartments)]
+    needed = [region.ideal_speed(far.compartment_center(i)) for i in range(far.num_compartments)]
     assert region.max_speed == pytest.approx(2.31, abs=0.01)
     assert min(needed) < region.max_speed and max(needed) > 0.85 * region.max_speed
     with pytest.raises(ValueError, match=r"eval.box_yaw_deg: expected a finite number"):

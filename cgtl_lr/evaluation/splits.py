@@ -159,9 +159,16 @@ class BoxRegion:
                 return False
         return True
 
+    def ideal_speed(self, target) -> float:
+        """The drag-free release speed toward `target`: PE-AD at k = 0 [m/s] (NaN: none)."""
+        from cgtl_lr.physics import release_speed
+
+        geo = self.sim.throw_geometry(target)
+        return float(release_speed(geo["distance"], geo["height"], 1.0, 0.0, geo["elevation"]))
+
     def nearest_throw_speed(self, layout) -> float:
         """The drag-free release speed into the box's nearest compartment [m/s] (NaN: none)."""
-        speeds = [self.sim.ideal_speed(layout.compartment_center(i)) for i in range(layout.num_compartments)]
+        speeds = [self.ideal_speed(layout.compartment_center(i)) for i in range(layout.num_compartments)]
         finite = [v for v in speeds if math.isfinite(v)]
         return min(finite) if finite else math.nan
 

@@ -191,3 +191,29 @@ def test_unstable_attempt_is_marked_invalid(tmp_path, monkeypatch):
     stats = dataset_statistics(tmp_path / "flaky")
     assert stats["invalid"] == 1 and stats["frames"] == 2
     assert validate_dataset(tmp_path / "flaky") == []
+
+
+def test_an_impossible_grasp_from_a_policy_is_a_recorded_miss():
+    """A policy asking for a grasp the arm cannot reach: a failed attempt, the session goes on."""
+    from cgtl_lr.rollout import GraspDecision, run_session
+    from cgtl_lr.sim.config import SceneConfig
+
+    class Unreachable:
+        name = "unreachable"
+
+        def reset(self, seed=None):
+            pass
+
+        def choose_grasp(self, observation):
+            return GraspDecision((0, 223), 3)  # a bin corner the arm cannot reach straight down
+
+        def choose_throw(self, observation, grasp, geometry):  # pragma: no cover - never held
+            raise AssertionError("nothing was held")
+
+    env = GraspThrowEnv(SceneConfig(num_objects=2), max_attempts=3)
+    attempts = run_session(env, Unreachable(), seed=0)
+    env.close()
+    assert len(attempts) == 3 and attempts[-1].done
+    a = attempts[0]
+    assert a.valid and not a.grasp_success and not a.thrown
+    assert a.grasp_outcome.angle == pytest.approx(3 * np.pi / 18)

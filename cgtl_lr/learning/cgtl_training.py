@@ -65,6 +65,7 @@ class AreNetFirstConfig(AreNetTrainConfig):
 @dataclass
 class OnlineConfig:
     attempts: int = 200  # attempts in the simulator (whole bin sessions, so maybe a few more)
+    round_attempts: int = 50  # the learner's success is logged (online_rounds.csv) every so many
     updates_per_attempt: int = 1
     online_ratio: float = 0.5  # share of each batch drawn from online transitions
     max_attempts_per_session: int = 15
@@ -207,6 +208,61 @@ def prepare_are_net(cfg: CGTLTrainConfig, policy, out: Path) -> None:
     policy.config.are_net_path = str(path)
 
 
+class RoundLog:
+    """The online phase in rounds of `round_attempts` attempts: each round's grasp and throw
+    success (the learner's own choices), to online_rounds.csv and online_rounds.png."""
+
+    fields = ["round", "attempts", "grasps", "throws", "hits", "grasp_success", "throw_success", "epsilon"]
+
+    def __init__(self, out: Path, round_attempts: int):
+        self.path, self.figure = out / "online_rounds.csv", out / "online_rounds.png"
+        self.round_attempts = max(1, round_attempts)
+
+    def add(self, progress: dict, attempt: Attempt, epsilon: float) -> None:
+        r = progress.setdefault("round", {"attempts": 0, "grasps": 0, "throws": 0, "hits": 0})
+        r["attempts"] += 1
+        r["grasps"] += attempt.valid and attempt.grasp_success
+        r["throws"] += attempt.thrown
+        r["hits"] += attempt.throw_success
+        if r["attempts"] >= self.round_attempts:
+            rounds = progress.setdefault("rounds", [])
+            rounds.append({"round": len(rounds), **r, "grasp_success": r["grasps"] / r["attempts"],
+                           "throw_success": r["hits"] / r["throws"] if r["throws"] else float("nan"),
+                           "epsilon": epsilon})
+            progress["round"] = {"attempts": 0, "grasps": 0, "throws": 0, "hits": 0}
+            self.write(rounds)
+
+    def write(self, rounds: list[dict]) -> None:
+        with open(self.path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=self.fields)
+            writer.writeheader()
+            writer.writerows(rounds)
+        try:
+            plot_rounds(rounds, self.figure)
+        except Exception as exc:  # a figure is a convenience; the csv is written
+            logger.warning("online_rounds.png not written: %s", exc)
+
+
+def plot_rounds(rounds: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = [r["round"] + 1 for r in rounds]
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.plot(x, [100 * r["grasp_success"] for r in rounds], "o-", label="grasp success")
+    ax.plot(x, [100 * r["throw_success"] for r in rounds], "s-", label="throws into the target")
+    ax.set_xlabel(f"online round ({rounds[0]['attempts']} attempts each)")
+    ax.set_ylabel("%")
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 class TrainLogger:
     def __init__(self, out: Path, resume: bool):
         from torch.utils.tensorboard import SummaryWriter
@@ -277,6 +333,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
         print(f"resuming from {ckpt_dir}: {progress['offline_steps']} offline updates, "
               f"{progress['online_sessions']} online sessions")
     log = TrainLogger(out, resuming)
+    rounds = RoundLog(out, cfg.online.round_attempts)
     start = time.perf_counter()
 
     # ---- offline phase: Double DQN on the recorded attempts -----------------------------
@@ -318,6 +375,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
             progress["grasps"] += attempt.valid and attempt.grasp_success
             progress["throws"] += attempt.thrown
             progress["throw_hits"] += attempt.throw_success
+            rounds.add(progress, attempt, policy.epsilon)
             policy.train()
             stats = None
             for _ in range(cfg.online.updates_per_attempt):
@@ -355,6 +413,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
               "online_attempts": progress["online_attempts"], "online_sessions": progress["online_sessions"],
               "online_grasp_success": progress["grasps"] / max(1, progress["online_attempts"]),
               "online_throw_success": progress["throw_hits"] / max(1, progress["throws"]),
+              "online_rounds": progress.get("rounds", []),
               "seconds": time.perf_counter() - start, "checkpoint": str(ckpt_dir)}
     (out / "metrics.json").write_text(json.dumps(result, indent=1))
     return result

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cgtl_lr.sim.calibration import fitted_linear_k
+from cgtl_lr.sim.actions import rotation_angle
 from cgtl_lr.sim.simulator import InvalidAction
 
 logger = logging.getLogger(__name__)
@@ -253,7 +254,7 @@ def run_attempt(env, policy, observation: dict, *, object_ids: list[int] | None 
         throw = base.last_throw if valid else None
     outcome = grasp_outcome(grasp) if grasp is not None else GraspOutcome(
         False, 0.0, np.zeros(6), np.zeros(6), np.zeros(observation["depth"].shape[:2], np.uint8),
-        np.full(3, np.nan), float(sim.rotation_angle(decision.rotation)))
+        np.full(3, np.nan), float(rotation_angle(sim.config, decision.rotation)))
     attempt = Attempt(
         color=observation["color"], depth=np.asarray(observation["depth"])[..., 0], target=target,
         target_compartment=compartment, release_angle=float(geometry["elevation"]), grasp=decision,

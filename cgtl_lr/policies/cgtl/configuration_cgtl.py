@@ -67,6 +67,7 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     are_encoder_resolution: int = 224
     min_grasp_height: float = 0.003  # m: the grasp agent only picks pixels above the bin floor
     no_repeat: bool = True  # never retry a grasp that just failed in an unchanged scene
+    grasp_smoothing_px: float = 2.0  # sigma of the Gaussian Q_g is smoothed with before the argmax
     optimizer_lr: float = 1e-3
     lr_decay: float = 0.9995  # per update
     grad_clip_norm: float = 1.0

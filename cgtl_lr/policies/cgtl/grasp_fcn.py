@@ -35,29 +35,34 @@ class OrientedGraspFCN(nn.Module):
     """Per-pixel grasp logits for fingers closing along the image x axis.
 
     in: (B, C, S, S) rotated heightmap channels and (B, 2) target; out: (B, 1, S, S) logits
-    and the bottleneck features (B, F, S/4, S/4). It computes at half and quarter resolution
-    (the logits are upsampled) so that a CPU trains and decides in time; dilated convolutions
-    at quarter resolution give the receptive field (~67 pixels).
+    and the bottleneck features (B, F, S/4, S/4). Most of it computes at half and quarter
+    resolution so that a CPU trains and decides in time; dilated convolutions at quarter
+    resolution give the receptive field (~67 pixels), a thin full-resolution stem and head
+    keep the millimetres (where a finger lands beside an edge).
     """
 
     def __init__(self, in_channels: int, width: int = 32, target_channels: int = 2):
         super().__init__()
         w = width
-        self.halfres = nn.Sequential(conv(in_channels, w // 2, stride=2), conv(w // 2, w))
+        self.stem = conv(in_channels, w // 2)
+        self.halfres = nn.Sequential(conv(w // 2, w // 2, stride=2), conv(w // 2, w))
         self.quarterres = nn.Sequential(conv(w, w, stride=2), conv(w, w), conv(w, w, dilation=2),
-                                     conv(w, w, dilation=4))
+                                        conv(w, w, dilation=4))
         self.target = nn.Linear(target_channels, w)  # the throw target joins the bottleneck
         self.fuse = conv(w, w)
         self.up = conv(2 * w, w // 2)
-        self.head = nn.Conv2d(w // 2, 1, 1)
+        self.fine = conv(w, w // 4)
+        self.head = nn.Conv2d(w // 4, 1, 1)
         self.feature_channels = w
 
     def forward(self, x: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
-        h = self.halfres(x)
+        s = self.stem(x)
+        h = self.halfres(s)
         z = self.fuse(self.quarterres(h) + self.target(target_xy)[:, :, None, None])
         y = F.interpolate(z, size=h.shape[-2:], mode="bilinear", align_corners=False)
-        y = self.head(self.up(torch.cat([y, h], dim=1)))
-        return F.interpolate(y, size=x.shape[-2:], mode="bilinear", align_corners=False), z
+        y = self.up(torch.cat([y, h], dim=1))
+        y = F.interpolate(y, size=s.shape[-2:], mode="bilinear", align_corners=False)
+        return self.head(self.fine(torch.cat([y, s], dim=1))), z
 
 
 def rotation_thetas(angles: Tensor, scale: float = 1.0, centre: Tensor | None = None) -> Tensor:

@@ -4,6 +4,8 @@ MTC-Net) in one lerobot PreTrainedPolicy; the networks are in networks.py and gr
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
@@ -133,6 +135,16 @@ class CGTLPolicy(PreTrainedPolicy):
         """Pixels the grasp agent may choose: the bin's contents, not its empty floor."""
         return depth > self.config.min_grasp_height
 
+    def smoothed(self, q_g: Tensor) -> Tensor:
+        """Q_g (R, H, W) averaged over `grasp_smoothing_px` (a Gaussian's sigma): the argmax of
+        a few hundred thousand noisy estimates picks an outlier; of a smoothed map, a plateau."""
+        sigma = self.config.grasp_smoothing_px
+        if sigma <= 0:
+            return q_g
+        import torchvision.transforms.functional as TF
+
+        return TF.gaussian_blur(q_g[:, None], kernel_size=2 * int(math.ceil(2 * sigma)) + 1, sigma=sigma)[:, 0]
+
     def _observe(self, observation: dict) -> dict:
         """Network outputs for one observation, computed once and shared by the grasp and the
         throw decision of an attempt (both see the heightmaps taken before the grasp)."""
@@ -175,13 +187,14 @@ class CGTLPolicy(PreTrainedPolicy):
             i = int(self.rng.integers(len(vs)))
             decision = GraspDecision((int(us[i]), int(vs[i])), int(self.rng.integers(self.config.rotations)))
         else:
-            q = out["q_g"][0].masked_fill(~allowed[None], float("-inf"))
+            q_g = self.smoothed(out["q_g"][0])
+            q = q_g.masked_fill(~allowed[None], float("-inf"))
             if blocks:
                 q = q.clone()
                 for rotation, rows, cols in blocks:
                     q[rotation, rows, cols] = float("-inf")
                 if not bool(torch.isfinite(q).any()):  # everything tried: back to the plain argmax
-                    q = out["q_g"][0].masked_fill(~allowed[None], float("-inf"))
+                    q = q_g.masked_fill(~allowed[None], float("-inf"))
             flat = int(torch.argmax(q))
             rotation, rest = divmod(flat, q.shape[1] * q.shape[2])
             v, u = divmod(rest, q.shape[2])

@@ -78,7 +78,7 @@ def test_no_config_file_repeats_a_default(path):
 def test_repeated_defaults_are_found(tmp_path):
     path = tmp_path / "repeats.yaml"
     path.write_text("policy: {type: g_ipe, reference: ipe, fusion_channels: 64}\n"
-                    "algorithm: {cql_alpha: 0.5, batch_size: 4}\n"
+                    "algorithm: {cql_alpha: 0.0, batch_size: 4}\n"
                     "online: {attempts: 200, scene: {num_objects: 6, objects: unseen}}\n"
                     "offline_steps: 300\nseed: 1\n")
     parsed = draccus.parse(config_class=CGTLTrainPipeline, config_path=str(path), args=[])
@@ -164,7 +164,7 @@ def test_the_one_yaml_trains_each_method(method):
     assert dict(zip(SWITCHES, switches(cfg.policy))) == dict(zip(SWITCHES, METHODS[method]))
     assert cfg.resolved_output_dir(cfg.policy.type) == Path("outputs") / "train" / method
     # The shared settings are the same for every method.
-    assert (cfg.algorithm.cql_alpha, cfg.online.attempts) == (0.5, 200)
+    assert cfg.algorithm == type(cfg.algorithm)() and cfg.online == type(cfg.online)()
     assert cfg.policy.rotations == SceneConfig().grasp.rotations  # Q_g's channels: the cell's grasp angles
     given = draccus.parse(config_class=config_class(method), args=[*args, "--output_dir=runs/x"])
     assert given.resolved_output_dir(method) == Path("runs/x")
@@ -198,8 +198,10 @@ def test_bench_presets_hold_only_what_differs_from_the_defaults():
     from cgtl_lr.evaluation.bench_paper import PRESETS, training_defaults
 
     defaults = training_defaults()
-    assert defaults == {"recording": "sim_seen", "are_net_steps": 300, "offline_steps": 300,
-                        "online_attempts": 200, "backbone": "resnet18", "device": "cpu"}
+    train, policy = CGTLTrainPipeline(), METHOD_CONFIGS["cgtl"]()
+    assert defaults == {"recording": "sim_seen", "are_net_steps": train.are_net.steps,
+                        "offline_steps": train.offline_steps, "online_attempts": train.online.attempts,
+                        "backbone": policy.backbone, "are_backbone": policy.are_backbone, "device": "cpu"}
     for name, preset in PRESETS.items():
         assert set(preset) <= set(defaults), name
         assert [k for k, v in preset.items() if defaults[k] == v] == [], name
@@ -208,8 +210,9 @@ def test_bench_presets_hold_only_what_differs_from_the_defaults():
 def test_bench_budget_is_the_defaults_with_the_preset_and_the_overrides():
     from cgtl_lr.evaluation.bench_paper import BenchPaperConfig
 
-    assert BenchPaperConfig().budget() == {"recording": "sim_seen", "are_net_steps": 300, "offline_steps": 300,
-                                           "online_attempts": 100, "backbone": "resnet18", "device": "cpu"}
+    from cgtl_lr.evaluation.bench_paper import PRESETS, training_defaults
+
+    assert BenchPaperConfig().budget() == {**training_defaults(), **PRESETS["reduced"]}
     full = BenchPaperConfig(preset="full", offline_steps=7, device="cpu").budget()
     assert (full["recording"], full["offline_steps"], full["online_attempts"], full["backbone"]) == (
         "sim_seen_full", 7, 2000, "resnet50")
@@ -222,7 +225,8 @@ def test_bench_train_args_train_the_method_with_the_budget(method, tmp_path):
     from cgtl_lr.evaluation.bench_paper import BenchPaperConfig, train_args
 
     bench = BenchPaperConfig(seed=4, progress=False)
-    budget = {**bench.budget(), "offline_steps": 12, "online_attempts": 3, "backbone": "resnet34"}
+    budget = {**bench.budget(), "offline_steps": 12, "online_attempts": 3, "backbone": "resnet34",
+              "are_backbone": "resnet34"}
     run_dir = tmp_path / "methods" / method
     args = train_args(method, bench, budget, "local/tiny", tmp_path / "data", "ckpt/are_net", run_dir)
     cfg = draccus.parse(config_class=CGTLTrainPipeline, args=args)

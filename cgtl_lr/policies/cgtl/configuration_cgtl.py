@@ -17,7 +17,7 @@ from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.rewards import RewardConfig
 from cgtl_lr.policies.config_common import SingleStepAdamPolicy
-from cgtl_lr.sim.config import GraspConfig
+from cgtl_lr.sim.config import BinConfig, GraspConfig
 
 REFERENCES = ("ltr", "ipe", "none")
 
@@ -37,6 +37,7 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     grasp_resolution: int = 112  # fcn: pixels across the bin it computes at (2.5 mm a pixel)
     grasp_width: int = 32  # fcn: channels of its quarter-resolution layers
     grasp_use_color: bool = False  # fcn: colour joins depth as input
+    bin_wall_height: float = BinConfig.wall_height  # fcn: the walls beyond the heightmap [m]
     encoder_resolution: int = 224  # heightmaps are resized to this for the encoders (224: G_u is 7 x 7)
     image_size: int = 224  # heightmap size; Q_g and Q_t come out at this resolution
     rotations: int = GraspConfig.rotations  # channels of Q_g: the cell's grasp angles

@@ -10,7 +10,7 @@ grasp teaches all orientations at once.
 Geometry (heightmap pixel (u, v) = (column, row), v growing with -y): rotation i closes the
 fingers along the world angle phi_i = pi i / R, the image direction (cos phi, -sin phi). The
 network works at `resolution` pixels across the bin (112: 2.5 mm a pixel); its receptive field
-(about 67 pixels, 17 cm) covers the open gripper (8.5 cm) and its neighbourhood.
+(75 pixels, 19 cm) covers the open gripper (8.5 cm) and its neighbourhood.
 
 Training needs Q only at the executed grasp: `q_at` resamples a small rotated patch around each
 grasp pixel (what the network sees of that grasp at inference) and reads the centre, far
@@ -27,8 +27,10 @@ from torch import Tensor, nn
 
 
 def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation),
-                         nn.GroupNorm(4, cout), nn.ReLU(inplace=True))
+    # Batch norm, not group norm: at inference it is a per-channel affine map, so every output
+    # pixel depends on its receptive field alone, on a patch as on the whole view.
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
+                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
 
 class OrientedGraspFCN(nn.Module):
@@ -37,7 +39,7 @@ class OrientedGraspFCN(nn.Module):
     in: (B, C, S, S) rotated heightmap channels and (B, 2) target; out: (B, 1, S, S) logits
     and the bottleneck features (B, F, S/4, S/4). Most of it computes at half and quarter
     resolution so that a CPU trains and decides in time; dilated convolutions at quarter
-    resolution give the receptive field (~67 pixels), a thin full-resolution stem and head
+    resolution give the receptive field (75 pixels), a thin full-resolution stem and head
     keep the millimetres (where a finger lands beside an edge).
     """
 
@@ -49,7 +51,7 @@ class OrientedGraspFCN(nn.Module):
         self.quarterres = nn.Sequential(conv(w, w, stride=2), conv(w, w), conv(w, w, dilation=2),
                                         conv(w, w, dilation=4))
         self.target = nn.Linear(target_channels, w)  # the throw target joins the bottleneck
-        self.fuse = conv(w, w)
+        self.fuse = nn.Sequential(nn.Conv2d(w, w, 1, bias=False), nn.BatchNorm2d(w), nn.ReLU(inplace=True))
         self.up = conv(2 * w, w // 2)
         self.fine = conv(w, w // 4)
         self.head = nn.Conv2d(w // 4, 1, 1)
@@ -84,13 +86,19 @@ class RotatedGraspNet(nn.Module):
     """
 
     def __init__(self, rotations: int, resolution: int = 112, width: int = 32, use_color: bool = False,
-                 depth_scale: float = 0.05, q_max: float = 1.0, patch: int = 63):
+                 depth_scale: float = 0.05, q_max: float = 1.0, patch: int = 79, wall_height: float = 0.06):
         super().__init__()
         self.rotations = rotations
         self.resolution = resolution
         self.use_color = use_color
         self.depth_scale = depth_scale
-        self.patch = patch  # odd: the grasp pixel is the patch's centre pixel
+        # The heightmap covers the bin's floor exactly; beyond it stand the walls. A rotated view
+        # reaching past the heightmap sees them at their height (and black in colour), so a
+        # grasp whose fingers would land on a wall looks like one: the network can learn it.
+        self.wall_height = wall_height
+        # odd, and wider than the receptive field (75 pixels): a patch's centre sees what the
+        # whole map's pixel sees, so the Q trained on patches is the Q the policy acts on
+        self.patch = patch
         self.register_buffer("q_max", torch.tensor(float(q_max)), persistent=True)
         self.fcn = OrientedGraspFCN(1 + (3 if use_color else 0), width)
         self.feature_channels = self.fcn.feature_channels
@@ -99,8 +107,15 @@ class RotatedGraspNet(nn.Module):
         return torch.arange(self.rotations, device=device, dtype=torch.float32) * (math.pi / self.rotations)
 
     def inputs(self, color: Tensor, depth: Tensor) -> Tensor:
-        x = depth / self.depth_scale
+        """Network channels, shifted so that zero (grid_sample's padding) is the walls'."""
+        x = (depth - self.wall_height) / self.depth_scale
         return torch.cat([x, color], dim=1) if self.use_color else x
+
+    def resample(self, x: Tensor, grid: Tensor) -> Tensor:
+        """`inputs` resampled on `grid`, back to the network's scale (walls beyond the bin)."""
+        out = F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+        return out + torch.cat([torch.full_like(out[:, :1], self.wall_height / self.depth_scale),
+                                torch.zeros_like(out[:, 1:])], dim=1)
 
     # ------------------------------------------------------------------ the whole map
     def logits(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
@@ -111,8 +126,7 @@ class RotatedGraspNet(nn.Module):
         r = len(angles)
         grid = F.affine_grid(rotation_thetas(angles), (r, 1, self.resolution, self.resolution),
                              align_corners=False)
-        rotated = F.grid_sample(x.repeat_interleave(r, dim=0), grid.repeat(b, 1, 1, 1),
-                                mode="bilinear", padding_mode="zeros", align_corners=False)
+        rotated = self.resample(x.repeat_interleave(r, dim=0), grid.repeat(b, 1, 1, 1))
         out, features = self.fcn(rotated, target_xy.repeat_interleave(r, dim=0))
         back = F.affine_grid(rotation_thetas(-angles), (r, 1, h, w), align_corners=False)
         # grid_sample's zero padding would read "logit 0" outside the rotated view: pad with
@@ -140,8 +154,7 @@ class RotatedGraspNet(nn.Module):
         if mirror is not None:  # y -> -y in the patch: the second column changes sign
             theta[:, :, 1] = theta[:, :, 1] * torch.where(mirror, -1.0, 1.0)[:, None]
         grid = F.affine_grid(theta, (len(angle), 1, self.patch, self.patch), align_corners=False)
-        crops = F.grid_sample(self.inputs(color, depth), grid, mode="bilinear", padding_mode="zeros",
-                              align_corners=False)
+        crops = self.resample(self.inputs(color, depth), grid)
         out, _ = self.fcn(crops, target_xy)
         c = self.patch // 2
         return out[:, 0, c, c]

@@ -177,5 +177,6 @@ def make_grasp_net(cfg: C.CGTLConfig) -> nn.Module:
     """G-Net of `cfg.backbone`: the CPU network on rotated heightmaps (fcn), or the paper's."""
     if cfg.backbone == "fcn":
         return RotatedGraspNet(cfg.rotations, resolution=cfg.grasp_resolution, width=cfg.grasp_width,
-                               use_color=cfg.grasp_use_color, q_max=cfg.grasp_q_max())
+                               use_color=cfg.grasp_use_color, q_max=cfg.grasp_q_max(),
+                               wall_height=cfg.bin_wall_height)
     return GNet(cfg)

@@ -1,0 +1,139 @@
+"""The CPU G-Net (one network on rotated heightmaps), its loss, and the no-repeat rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
+from cgtl_lr.policies.cgtl import METHOD_CONFIGS, POLICY_CLASSES, RotatedGraspNet
+from cgtl_lr.rollout import GraspDecision
+
+
+def scene(seed: int, size: int = 224) -> np.ndarray:
+    """A heightmap with a few boxes on the bin floor."""
+    rng = np.random.default_rng(seed)
+    depth = np.zeros((size, size), np.float32)
+    for _ in range(4):
+        u, v = rng.integers(30, size - 30, 2)
+        w, h = rng.integers(6, 30, 2)
+        depth[v - h // 2:v + h // 2, u - w // 2:u + w // 2] = rng.uniform(0.01, 0.05)
+    return depth
+
+
+def test_a_rotated_scene_gives_the_rotated_q_map():
+    torch.manual_seed(0)
+    net = RotatedGraspNet(18).eval()
+    depth = scene(0)
+    target = torch.tensor([[0.1, 0.7]])
+    with torch.no_grad():
+        q, _, _ = net(None, torch.from_numpy(depth)[None, None], target)
+        turned, _, _ = net(None, torch.from_numpy(np.ascontiguousarray(np.rot90(depth)))[None, None], target)
+    # The scene turned by +90 degrees (counter-clockwise from above): a grasp at (u, v) with the
+    # fingers closing along phi is the grasp at (v, W - 1 - u) along phi + 90 deg, 9 rotations
+    # on. Rotations 0-8 become 9-17 and the network sees the very same view: exact. (9-17 become
+    # 0-8, the same grasps seen turned by 180 degrees, which the network learns by augmentation.)
+    expected = torch.rot90(q[0, :9], 1, dims=(1, 2))
+    assert torch.allclose(turned[0, 9:], expected, atol=1e-4), float((turned[0, 9:] - expected).abs().max())
+    assert float(q.std()) > 1e-3  # the map is not flat: the comparison means something
+
+
+def test_patch_q_is_the_map_q_at_the_grasp():
+    """Training reads Q from a patch around each grasp: the same value the whole map has."""
+    torch.manual_seed(1)
+    net = RotatedGraspNet(18, use_color=True).eval()
+    depth = torch.from_numpy(scene(3))[None, None]
+    color = torch.rand(1, 3, 224, 224)
+    target = torch.tensor([[0.0, 0.65]])
+    with torch.no_grad():
+        q, _, _ = net(color, depth, target)
+        for u, v, r in ((112, 112, 0), (90, 140, 5), (130, 70, 13)):
+            at = net.q_at(color, depth, target, torch.tensor([[u, v, r]]))
+            assert float(at) == pytest.approx(float(q[0, r, v, u]), abs=0.03), (u, v, r)
+
+
+def grasp_batch(n: int = 16):
+    """n grasp transitions on box scenes: successes in the middle of a box, failures on the floor."""
+    from cgtl_lr.datasets import schema as S
+
+    depths, actions, rewards = [], [], []
+    rng = np.random.default_rng(0)
+    for i in range(n):
+        depth = scene(100 + i)
+        ys, xs = np.nonzero(depth > 0) if i % 2 == 0 else np.nonzero(depth == 0)
+        j = rng.integers(len(xs))
+        depths.append(depth)
+        actions.append((xs[j], ys[j], rng.integers(18)))
+        rewards.append(float(i % 2 == 0))
+    d = torch.from_numpy(np.stack(depths))[:, None]
+    state = {S.COLOR: torch.zeros(n, 3, 224, 224), S.DEPTH: d, S.TARGET: torch.zeros(n, 3)}
+    return {"state": state, "next_state": state, "action": torch.tensor(actions), "reward": torch.tensor(rewards),
+            "done": torch.ones(n), "truncated": torch.zeros(n)}
+
+
+def test_the_grasp_loss_overfits_a_batch():
+    torch.manual_seed(0)
+    policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"](optimizer_lr=3e-3))
+    algo = DoubleDQN(policy, DoubleDQNConfig(grasp_augment=False))
+    batch = grasp_batch()
+    policy.train()
+    losses = [algo.update(iter([{"grasp": batch, "throw": None}])).losses["grasp_loss"] for _ in range(80)]
+    assert losses[-1] < 0.1 < losses[0], losses[::10]
+    policy.eval()
+    with torch.no_grad():
+        q = policy.gnet.q_at(None, batch["state"]["observation.images.depth"], torch.zeros(16, 2), batch["action"])
+    success = batch["reward"] > 0
+    assert float(q[success].min()) > float(q[~success].max())  # every success above every failure
+
+
+def test_bce_refuses_a_bootstrapped_target_and_a_network_without_logits():
+    policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"]())
+    with pytest.raises(ValueError, match="algorithm.grasp_loss: bce"):
+        DoubleDQN(policy, DoubleDQNConfig(gamma_grasp=0.5))
+    DoubleDQN(policy, DoubleDQNConfig(gamma_grasp=0.5, grasp_loss="huber"))  # fine
+
+
+def planted_policy(peak=(150, 60, 4)):
+    """A CGTL policy whose Q_g is a fixed map with its highest value at `peak` = (u, v, rotation)."""
+    policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"](grasp_smoothing_px=0.0)).eval()
+    q = torch.full((1, 18, 224, 224), 0.2)
+    u, v, r = peak
+    q[0, r, v, u] = 0.9
+    q[0, (r + 5) % 18, v + 20, u - 30] = 0.8  # the second best, elsewhere
+
+    def observe(observation):
+        depth = torch.from_numpy(np.asarray(observation["depth"], np.float32)[..., 0])[None, None]
+        return {"q_g": q, "depth": depth}
+
+    policy._observe = observe
+    return policy
+
+
+def observation(depth: np.ndarray) -> dict:
+    return {"color": np.zeros((224, 224, 3), np.uint8), "depth": depth[..., None], "target": np.zeros(3)}
+
+
+def test_a_failed_grasp_is_not_tried_again_in_an_unchanged_scene():
+    depth = np.full((224, 224), 0.02, np.float32)
+    policy = planted_policy()
+    policy.reset(0)
+    first = policy.choose_grasp(observation(depth))
+    assert first == GraspDecision((150, 60), 4)
+    second = policy.choose_grasp(observation(depth))  # no throw in between: the first failed
+    assert second == GraspDecision((120, 80), 9)
+    assert policy.choose_grasp(observation(depth)) not in (first, second)
+    # The scene changed where the first grasp was tried: it may be tried again.
+    moved = depth.copy()
+    moved[40:80, 130:170] = 0.035
+    assert policy.choose_grasp(observation(moved)) == first
+    # A grasp that lifted something (a throw followed) is not a failure.
+    policy.reset(0)
+    policy.choose_grasp(observation(depth))
+    policy.memory.held()
+    assert policy.choose_grasp(observation(depth)) == first
+    # Without the rule, greedy repeats its failure.
+    greedy = planted_policy()
+    greedy.config.no_repeat = False
+    greedy.reset(0)
+    assert greedy.choose_grasp(observation(depth)) == greedy.choose_grasp(observation(depth)) == first

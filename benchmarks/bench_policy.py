@@ -1,20 +1,24 @@
-"""Decision time, training throughput and replay memory of the CGTL policy (issue 5 items 8-9).
+"""Decision time, training throughput and replay memory of the CGTL policy.
 
-Run:  .venv/bin/python benchmarks/bench_policy.py [--policy cgtl] [--backbone resnet18]
-          [--resolution 224] [--device cpu] [--repeats 30] [--updates 10] [--batch 8]
-          [--replay-attempts 10000]
+Run:  .venv/bin/python benchmarks/bench_policy.py [--policy cgtl] [--backbone fcn]
+          [--are-resolution 224] [--device cpu] [--repeats 30] [--updates 10]
+          [--replay-attempts 10000] [--json PATH]
 
-Prints labelled figures and exits 1 if a target is missed:
+Prints labelled figures (and writes `decision_ms`, `train_samples_per_s` and the parts to
+--json) and exits 1 if a target is missed:
   * one decision (G-Net, ARE-Net, MTC-Net and PE-AD, from a fresh observation to the throw
-    speed) in under 100 ms (median), with the time of each part;
-  * Double DQN training throughput (samples per second, grasp and throw batches together);
+    speed) in under 50 ms (median), with the time of each part;
+  * Double DQN training throughput of at least 200 samples/s (grasp and throw transitions
+    together, at the algorithm's batch sizes);
   * a replay store of 10,000 attempts in under 4 GB (filled, so the pages are really used).
 Inputs are random heightmaps: the cost of the networks does not depend on what they show.
+Torch runs on the threads `cgtl_lr.utils.threads` gives one process (all cores).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import resource
 import sys
 import time
@@ -29,8 +33,10 @@ from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig  # noqa: E402
 from cgtl_lr.learning.replay import AttemptStore, TransitionBuffer  # noqa: E402
 from cgtl_lr.physics import release_speed_with_reason  # noqa: E402
 from cgtl_lr.policies.cgtl import METHOD_CONFIGS, POLICY_CLASSES  # noqa: E402
+from cgtl_lr.utils.threads import configure_torch_threads  # noqa: E402
 
-TARGET_DECISION_MS = 100.0
+TARGET_DECISION_MS = 50.0
+TARGET_SAMPLES_PER_S = 200.0
 TARGET_REPLAY_GB = 4.0
 SIZE = 224
 GEOMETRY = {"distance": 0.62, "height": -0.42, "elevation": np.pi / 4}
@@ -65,7 +71,8 @@ def bench_decision(policy, repeats: int, rng) -> dict:
     def decide():
         obs = observations[i[0] % len(observations)]
         i[0] += 1
-        policy._cache = None  # a new observation: every network runs
+        policy.reset(0)  # a new observation: every network runs, no failure memory
+        obs = dict(obs, color=obs["color"].copy())
         grasp = policy.choose_grasp(obs)
         return policy.choose_throw(obs, grasp, GEOMETRY)
 
@@ -95,21 +102,22 @@ def bench_decision(policy, repeats: int, rng) -> dict:
     return {"total": total, **parts}
 
 
-def bench_training(policy, updates: int, batch: int, rng) -> dict:
-    store = AttemptStore(32, SIZE)
-    grasp, throw = TransitionBuffer(store, 32, 0), TransitionBuffer(store, 32, 1)
-    for i in range(32):
+def bench_training(policy, updates: int, rng) -> dict:
+    store = AttemptStore(64, SIZE)
+    grasp, throw = TransitionBuffer(store, 64, 0), TransitionBuffer(store, 64, 1)
+    for i in range(64):
         obs = random_observation(rng)
         store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
-        grasp.add(i, (int(rng.integers(18)), 100, 100), float(rng.random() < 0.5), i + 1 if i < 31 else -1, False)
-        throw.add(i, (int(rng.integers(policy.config.compensation_bins)), 100, 100), float(rng.random()), -1, True)
+        grasp.add(i, (100, 100, int(rng.integers(18))), float(rng.random() < 0.5), i + 1 if i < 63 else -1, False)
+        throw.add(i, (100, 100, int(rng.integers(policy.config.compensation_bins))), float(rng.random()), -1, True)
     device = next(policy.parameters()).device
-    algo = DoubleDQN(policy, DoubleDQNConfig(batch_size=batch))
+    algo = DoubleDQN(policy, DoubleDQNConfig())
+    cfg = algo.config
 
     def batches():
         while True:
-            yield {"grasp": grasp.sample(batch, device),
-                   "throw": throw.sample(batch, device) if policy.mtc is not None else None}
+            yield {"grasp": grasp.sample(cfg.grasp_batch_size, device),
+                   "throw": throw.sample(cfg.batch_size, device) if policy.mtc is not None else None}
 
     it = batches()
     policy.train()
@@ -120,9 +128,10 @@ def bench_training(policy, updates: int, batch: int, rng) -> dict:
     if torch.cuda.is_available():
         torch.cuda.synchronize()
     seconds = (time.perf_counter() - start) / updates
-    samples = batch * (2 if policy.mtc is not None else 1)
+    samples = cfg.grasp_batch_size + (cfg.batch_size if policy.mtc is not None else 0)
     policy.eval()
-    return {"update_s": seconds, "samples_per_s": samples / seconds}
+    return {"update_s": seconds, "samples_per_s": samples / seconds, "grasp_batch": cfg.grasp_batch_size,
+            "throw_batch": cfg.batch_size if policy.mtc is not None else 0}
 
 
 def bench_replay(attempts: int, rng) -> dict:
@@ -140,23 +149,26 @@ def bench_replay(attempts: int, rng) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    defaults = METHOD_CONFIGS["cgtl"]()
     ap.add_argument("--policy", default="cgtl", choices=sorted(METHOD_CONFIGS))
-    ap.add_argument("--backbone", default="resnet18")
-    ap.add_argument("--resolution", type=int, default=224, help="encoder_resolution")
+    ap.add_argument("--backbone", default=defaults.backbone, help="G-Net: fcn, or a ResNet")
+    ap.add_argument("--resolution", type=int, default=defaults.encoder_resolution,
+                    help="encoder_resolution of a ResNet G-Net")
+    ap.add_argument("--are-resolution", type=int, default=defaults.are_encoder_resolution)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--updates", type=int, default=10)
-    ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--replay-attempts", type=int, default=10_000)
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = ap.parse_args()
+    configure_torch_threads()
     rng = np.random.default_rng(0)
     torch.manual_seed(0)
-    cfg = METHOD_CONFIGS[args.policy](backbone=args.backbone, are_backbone=args.backbone,
-                                      encoder_resolution=args.resolution,
-                                      are_encoder_resolution=args.resolution, device=args.device)
+    cfg = METHOD_CONFIGS[args.policy](backbone=args.backbone, encoder_resolution=args.resolution,
+                                      are_encoder_resolution=args.are_resolution, device=args.device)
     policy = POLICY_CLASSES[args.policy](cfg).to(args.device).eval()
-    print(f"{args.policy}: {args.backbone} at {args.resolution} px on {args.device} "
-          f"({torch.get_num_threads()} CPU threads)")
+    print(f"{args.policy}: G-Net {args.backbone}, ARE-Net {cfg.are_backbone} at {args.are_resolution} px, "
+          f"on {args.device} ({torch.get_num_threads()} CPU threads)")
 
     d = bench_decision(policy, args.repeats, rng)
     print(f"decision (median of {args.repeats}): {1000 * d['total']:.1f} ms "
@@ -165,9 +177,10 @@ def main() -> int:
         if name in d:
             print(f"  {name:8s} {1000 * d[name]:7.2f} ms")
 
-    t = bench_training(policy, args.updates, args.batch, rng)
-    print(f"Double DQN training: {t['update_s']:.2f} s per update at batch {args.batch} -> "
-          f"{t['samples_per_s']:.1f} samples/s")
+    t = bench_training(policy, args.updates, rng)
+    print(f"Double DQN training: {t['update_s']:.2f} s per update of {t['grasp_batch']} grasp + "
+          f"{t['throw_batch']} throw transitions -> {t['samples_per_s']:.1f} samples/s "
+          f"(target >= {TARGET_SAMPLES_PER_S:.0f})")
 
     r = bench_replay(args.replay_attempts, rng)
     gb = r["bytes"] / 1e9
@@ -175,9 +188,19 @@ def main() -> int:
           f"peak RSS grew {r['rss_growth_gb']:.2f} GB; filled in {r['fill_s']:.1f} s) "
           f"(target < {TARGET_REPLAY_GB:.0f} GB for 10,000)")
 
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({
+            "policy": args.policy, "backbone": args.backbone, "threads": torch.get_num_threads(),
+            "decision_ms": 1000 * d["total"], "parts_ms": {k: 1000 * v for k, v in d.items() if k != "total"},
+            "train_samples_per_s": t["samples_per_s"], "update_s": t["update_s"],
+            "replay_gb_per_10000": gb * 10_000 / args.replay_attempts}, indent=1))
     ok = True
     if 1000 * d["total"] >= TARGET_DECISION_MS:
         print(f"MISSED: decision {1000 * d['total']:.1f} ms >= {TARGET_DECISION_MS:.0f} ms")
+        ok = False
+    if t["samples_per_s"] < TARGET_SAMPLES_PER_S:
+        print(f"MISSED: training {t['samples_per_s']:.1f} samples/s < {TARGET_SAMPLES_PER_S:.0f}")
         ok = False
     if gb * 10_000 / args.replay_attempts >= TARGET_REPLAY_GB:
         print(f"MISSED: replay {gb:.2f} GB for {args.replay_attempts} attempts")

@@ -25,7 +25,11 @@ def _worker(cfg: RecordConfig, root: str, repo_id: str, episode_ids: list[int], 
     # not a thread per core each (which would make N workers slower than one).
     for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(threads)
+    os.environ["CGTL_TORCH_THREADS"] = str(threads)  # a trained policy's torch, too
     import cgtl_lr  # noqa: F401  (GL backend in the fresh process)
+    from cgtl_lr.utils.threads import configure_torch_threads
+
+    configure_torch_threads()
 
     return record_episodes(cfg, Path(root), repo_id, episode_ids, progress=queue.put, encoder_threads=threads)
 

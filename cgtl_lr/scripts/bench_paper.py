@@ -18,12 +18,14 @@ import cgtl_lr.policies.are_net  # noqa: F401  (registers the policy config type
 import cgtl_lr.policies.cgtl  # noqa: F401
 from cgtl_lr.evaluation.bench_paper import BenchPaperConfig, run_bench
 from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.utils.threads import configure_torch_threads
 from cgtl_lr.scripts.flags import FlagError, parse_flags
 from cgtl_lr.sim.objects import ObjectSpecError
 
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    configure_torch_threads()  # one torch process: every core (CGTL_TORCH_THREADS overrides)
     try:
         cfg = parse_flags(BenchPaperConfig, argv)
         summary = run_bench(cfg)

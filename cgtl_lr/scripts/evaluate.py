@@ -29,10 +29,12 @@ from pathlib import Path
 
 import cgtl_lr  # noqa: F401
 from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.utils.threads import configure_torch_threads
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    configure_torch_threads()  # one torch process: every core (CGTL_TORCH_THREADS overrides)
     if not _is_are_net_evaluation(argv):
         return evaluate_policy(argv)
     return evaluate_are_net_checkpoint(argv)

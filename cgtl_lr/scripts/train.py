@@ -27,6 +27,7 @@ import cgtl_lr.policies.cgtl  # noqa: F401  (registers the CGTL-family config ty
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
 from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline as CGTLTrain, train_cgtl
 from cgtl_lr.scripts._exit import exit_now
+from cgtl_lr.utils.threads import configure_torch_threads
 from cgtl_lr.scripts.flags import FlagError, parse_flags
 
 
@@ -90,6 +91,7 @@ def config_class(kind: str) -> type:
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     argv = normalise_args(list(sys.argv[1:] if argv is None else argv))
+    configure_torch_threads()  # one torch process: every core (CGTL_TORCH_THREADS overrides)
     try:
         kind = policy_type(argv)
     except (FileNotFoundError, ValueError) as exc:

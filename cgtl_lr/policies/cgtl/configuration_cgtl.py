@@ -68,6 +68,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     are_encoder_resolution: int = 224
     min_grasp_height: float = 0.003  # m: the grasp agent only picks pixels above the bin floor
     no_repeat: bool = True  # never retry a grasp that just failed in an unchanged scene
+    # The grasps the agent ranks: clear (rotations whose open fingers reach down clear of
+    # neighbours and walls, a collision check on the heightmap) or all (every content pixel)
+    grasp_candidates: str = "clear"
     grasp_smoothing_px: float = 2.0  # sigma of the Gaussian Q_g is smoothed with before the argmax
     optimizer_lr: float = 1e-3
     lr_decay: float = 0.9995  # per update
@@ -85,6 +88,8 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
         if self.reference == "none" and not self.compensation:
             raise ValueError("compensation: a method without a throw reference needs MTC-Net "
                              "(compensation: true) to choose the speed")
+        if self.grasp_candidates not in ("clear", "all"):
+            raise ValueError(f"grasp_candidates: expected 'clear' or 'all', got {self.grasp_candidates!r}")
         if self.compensation_bins < 2:
             raise ValueError(f"compensation_bins: expected >= 2, got {self.compensation_bins}")
         if not self.input_features:

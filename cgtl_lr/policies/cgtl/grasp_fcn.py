@@ -25,6 +25,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from cgtl_lr.policies.grasp_geometry import rotation_thetas
+
 
 def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
     # Batch norm, not group norm: at inference it is a per-channel affine map, so every output
@@ -65,17 +67,6 @@ class OrientedGraspFCN(nn.Module):
         y = self.up(torch.cat([y, h], dim=1))
         y = F.interpolate(y, size=s.shape[-2:], mode="bilinear", align_corners=False)
         return self.head(self.fine(torch.cat([y, s], dim=1))), z
-
-
-def rotation_thetas(angles: Tensor, scale: float = 1.0, centre: Tensor | None = None) -> Tensor:
-    """affine_grid matrices (N, 2, 3) sampling a grid whose x axis is the image direction
-    (cos a, -sin a), `scale` times the input's extent, around `centre` (N, 2) in normalised
-    coordinates (default: the image centre)."""
-    c, s = torch.cos(angles), torch.sin(angles)
-    theta = torch.stack([torch.stack([c, s], dim=-1), torch.stack([-s, c], dim=-1)], dim=-2) * scale
-    t = torch.zeros(len(angles), 2, 1, dtype=angles.dtype, device=angles.device) if centre is None \
-        else centre[..., None]
-    return torch.cat([theta, t], dim=-1)
 
 
 class RotatedGraspNet(nn.Module):

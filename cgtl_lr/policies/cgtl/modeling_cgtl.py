@@ -16,7 +16,9 @@ from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.base import GraspDecision, ThrowDecision
 from cgtl_lr.policies.cgtl import configuration_cgtl as C
 from cgtl_lr.policies.cgtl.networks import MTCNet, make_grasp_net
+from cgtl_lr.policies.grasp_geometry import clear_grasps
 from cgtl_lr.policies.ltr import LearnedThrowReference
+from cgtl_lr.sim.config import BinConfig, GraspConfig, GripperConfig
 
 
 class FailureMemory:
@@ -174,27 +176,42 @@ class CGTLPolicy(PreTrainedPolicy):
             self.rng = np.random.default_rng(seed)
         self.memory.clear()
 
+    def candidates(self, depth: Tensor) -> Tensor:
+        """(R, H, W) the grasps the agent chooses among: pixels of the bin's contents and, with
+        `grasp_candidates: clear`, rotations whose open fingers reach down clear of neighbours
+        and walls (policies/grasp_geometry.py); all contents where no grasp is clear."""
+        allowed = self.grasp_mask(depth)[0, 0]
+        if not bool(allowed.any()):
+            allowed = torch.ones_like(allowed)
+        allowed = allowed[None].expand(self.config.rotations, -1, -1)
+        if self.config.grasp_candidates == "clear":
+            g, b = GraspConfig(), BinConfig()
+            clear = clear_grasps(depth, self.config.rotations, b.inner_size, open_width=GripperConfig().open_width,
+                                 grasp_depth=g.depth_below_surface, depth_fraction=g.depth_fraction,
+                                 wall_height=self.config.bin_wall_height)[0] & allowed
+            if bool(clear.any()):
+                return clear
+        return allowed
+
     @torch.inference_mode()
     def choose_grasp(self, observation: dict) -> GraspDecision:
         out = self._observe(observation)
-        allowed = self.grasp_mask(out["depth"])[0, 0]
-        if not bool(allowed.any()):
-            allowed = torch.ones_like(allowed)
-        depth = np.asarray(observation["depth"], np.float32).reshape(allowed.shape)
+        allowed = self.candidates(out["depth"])
+        depth = np.asarray(observation["depth"], np.float32).reshape(allowed.shape[1:])
         blocks = self.memory.forbidden(depth, self.config.rotations) if self.config.no_repeat else []
-        if self.rng.random() < self.epsilon:  # explore: a random rotation on a random object pixel
-            vs, us = torch.nonzero(allowed, as_tuple=True)
+        if self.rng.random() < self.epsilon:  # explore: a random candidate
+            rs, vs, us = torch.nonzero(allowed, as_tuple=True)
             i = int(self.rng.integers(len(vs)))
-            decision = GraspDecision((int(us[i]), int(vs[i])), int(self.rng.integers(self.config.rotations)))
+            decision = GraspDecision((int(us[i]), int(vs[i])), int(rs[i]))
         else:
             q_g = self.smoothed(out["q_g"][0])
-            q = q_g.masked_fill(~allowed[None], float("-inf"))
+            q = q_g.masked_fill(~allowed, float("-inf"))
             if blocks:
                 q = q.clone()
                 for rotation, rows, cols in blocks:
                     q[rotation, rows, cols] = float("-inf")
                 if not bool(torch.isfinite(q).any()):  # everything tried: back to the plain argmax
-                    q = q_g.masked_fill(~allowed[None], float("-inf"))
+                    q = q_g.masked_fill(~allowed, float("-inf"))
             flat = int(torch.argmax(q))
             rotation, rest = divmod(flat, q.shape[1] * q.shape[2])
             v, u = divmod(rest, q.shape[2])

@@ -1,0 +1,64 @@
+"""Which top-down grasps the open fingers can reach: a collision check on the heightmap.
+
+A grasp at pixel (u, v) with the fingers closing along phi lowers two finger pads, half the
+opening either side of (u, v) along phi, to the fingertip height the grasp primitive goes to
+(below the local top by `depth_below_surface`, or `depth_fraction` of it for a tall object).
+Where the heightmap under a pad's footprint stands higher than that, the pad lands on a
+neighbour or a wall instead: the grasp cannot close around the object. The scripted heuristic
+checks its one candidate this way (`scripted.finger_clearance`); `clear_grasps` checks every
+pixel and rotation at once, for a learned policy to rank only grasps the fingers can make
+(as grasp samplers of learned grasping do, e.g. Dex-Net's collision-checked candidates).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+
+def rotation_thetas(angles: Tensor, scale: float = 1.0, centre: Tensor | None = None) -> Tensor:
+    """affine_grid matrices (N, 2, 3) sampling a grid whose x axis is the image direction
+    (cos a, -sin a), `scale` times the input's extent, around `centre` (N, 2) in normalised
+    coordinates (default: the image centre)."""
+    c, s = torch.cos(angles), torch.sin(angles)
+    theta = torch.stack([torch.stack([c, s], dim=-1), torch.stack([-s, c], dim=-1)], dim=-2) * scale
+    t = torch.zeros(len(angles), 2, 1, dtype=angles.dtype, device=angles.device) if centre is None \
+        else centre[..., None]
+    return torch.cat([theta, t], dim=-1)
+
+
+FINGER_SIZE = (0.010, 0.022)  # m: a pad's footprint, along and across the closing axis
+CLEARANCE_MARGIN = 0.005  # m the footprint may stand above the fingertips (soft contact)
+
+
+def clear_grasps(depth: Tensor, rotations: int, bin_size: float, *, open_width: float,
+                 grasp_depth: float, depth_fraction: float, wall_height: float,
+                 resolution: int = 112, finger_size: tuple[float, float] = FINGER_SIZE,
+                 margin: float = CLEARANCE_MARGIN) -> Tensor:
+    """(B, R, H, W) bool: the grasps whose open fingers reach their depth clear of everything.
+
+    depth: (B, 1, H, W) heights above the bin floor [m] over a square bin `bin_size` wide;
+    beyond it stand walls `wall_height` high. Checked on `resolution`-pixel rotated views.
+    """
+    b, _, h, w = depth.shape
+    angles = torch.arange(rotations, device=depth.device, dtype=torch.float32) * (math.pi / rotations)
+    grid = F.affine_grid(rotation_thetas(angles), (rotations, 1, resolution, resolution), align_corners=False)
+    view = F.grid_sample((depth - wall_height).repeat_interleave(rotations, dim=0), grid.repeat(b, 1, 1, 1),
+                         mode="bilinear", padding_mode="zeros", align_corners=False) + wall_height
+    px = bin_size / resolution  # metres a pixel of the view
+    along = max(1, round(finger_size[0] / px)) | 1
+    across = max(1, round(finger_size[1] / px)) | 1
+    pads = F.max_pool2d(view, (across, along), stride=1, padding=(across // 2, along // 2))
+    offset = round((open_width / 2 + finger_size[0] / 2) / px)
+    padded = F.pad(pads, (offset, offset, 0, 0), value=wall_height)
+    footprint = torch.maximum(padded[..., :, :-2 * offset], padded[..., :, 2 * offset:])  # x -+ offset
+    top = F.max_pool2d(view, 7, stride=1, padding=3)
+    tip = torch.clamp(top - torch.maximum(torch.full_like(top, grasp_depth), depth_fraction * top), min=0.0)
+    clear = (footprint <= tip + margin).float()
+    back = F.affine_grid(rotation_thetas(-angles), (rotations, 1, h, w), align_corners=False)
+    mask = F.grid_sample(clear, back.repeat(b, 1, 1, 1), mode="nearest", padding_mode="zeros",
+                         align_corners=False)
+    return mask.view(b, rotations, h, w) > 0.5

@@ -155,3 +155,33 @@ def _nan(x) -> bool:
 
 def _cm(x) -> str:
     return "–" if x is None or _nan(x) else f"{x:.1f} cm"
+
+
+def hit_windows(result: dict, path: Path, objects: list[str], per_object: int = 4) -> Path:
+    """The speeds that hit (bench_throw's sweep, as a share of the drag-free speed) of a few
+    grasps of each of `objects`, with the speed each reference chose."""
+    rows = [g for name in objects for g in [g for g in result["per_grasp"] if g["object"] == name][:per_object]]
+    markers = {"ideal": ("k|", "ideal"), "true_k": ("g^", "true k"), "ltr": ("bo", "LTR"),
+               "ltr_mtc": ("m*", "LTR + MTC-Net")}
+    fig, ax = plt.subplots(figsize=(8, 0.35 * len(rows) + 1.2))
+    for i, g in enumerate(rows):
+        ratio = np.asarray(g["sweep_speeds"]) / g["ideal_speed"]
+        step = ratio[1] - ratio[0] if len(ratio) > 1 else 0.05
+        for r, hit in zip(ratio, g["sweep_hits"]):
+            if hit:
+                ax.barh(i, step, left=r - step / 2, height=0.6, color="#9ecae1", edgecolor="none")
+        for name, (style, label) in markers.items():
+            speed = g["speeds"].get(name)
+            if speed is not None and np.isfinite(speed):
+                ax.plot(speed / g["ideal_speed"], i, style, ms=7, label=label if i == 0 else None)
+    ax.set_yticks(range(len(rows)), [f"{g['object']} (c{g['target']})" for g in rows], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("release speed / drag-free speed (blue: the sweep speeds that hit)")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+

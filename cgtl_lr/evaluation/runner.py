@@ -132,6 +132,7 @@ def evaluate(cfg: EvalConfig) -> dict:
     from cgtl_lr.policies.factory import make_policy
 
     cfg.eval.validate()
+    cfg.policy.validate()
     split = split_of(cfg)  # fails on a bad split before a policy is loaded
     out = cfg.resolved_output_dir()
     out.mkdir(parents=True, exist_ok=True)

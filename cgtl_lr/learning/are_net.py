@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,13 +27,14 @@ import torch
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.loading import Attempts, load_attempts
-from cgtl_lr.physics import drag_coefficient_with_reason, landing_distance
+from cgtl_lr.physics import NoSolution, landing_distance
+from cgtl_lr.rollout.hindsight import PLAUSIBLE_K_MAX, ThrowLabels, throw_labels
 
 logger = logging.getLogger(__name__)
 
-LABEL_COLUMNS = [S.MASS, S.ACTION, S.THROWN, S.LANDING_DETECTED, S.LANDING_POSITION,
-                 "complementary_info.executed_speed", "complementary_info.release_position",
-                 "complementary_info.release_angle", S.VALID]
+LABEL_COLUMNS = [S.MASS, S.ACTION, S.THROWN, S.LANDING_DETECTED, S.LANDING_POSITION, S.TARGET,
+                 S.EXECUTED_SPEED, S.RELEASE_POSITION, S.RELEASE_ANGLE, S.VALID]
+TOUCHDOWN_COLUMNS = [S.TOUCHDOWN_DETECTED, S.TOUCHDOWN_POSITION]
 
 
 @dataclass
@@ -41,55 +43,74 @@ class ThrowGeometry:
 
     speed: np.ndarray
     angle: np.ndarray
-    distance: np.ndarray  # horizontal, release point -> detected landing [m]
-    height: np.ndarray  # landing z - release z [m]
+    distance: np.ndarray  # horizontal, release point -> label point (touch-down) [m]
+    height: np.ndarray  # label point z - release z [m]
     mass: np.ndarray
 
 
+def label_point(attempts: Attempts) -> np.ndarray:
+    """Where each throw's free flight ended: the touch-down, or in a dataset recorded before
+    touch-downs were (no landing.touchdown_position) the resting place the camera found."""
+    key = S.TOUCHDOWN_POSITION if S.TOUCHDOWN_POSITION in attempts.columns else S.LANDING_POSITION
+    return attempts.column(key).astype(float).reshape(-1, 3)
+
+
 def throw_geometry(attempts: Attempts) -> ThrowGeometry:
-    release = attempts.column("complementary_info.release_position").astype(float)
-    landing = attempts.column(S.LANDING_POSITION).astype(float)
+    release = attempts.column(S.RELEASE_POSITION).astype(float).reshape(-1, 3)
+    landing = label_point(attempts)
     return ThrowGeometry(
-        speed=attempts.column("complementary_info.executed_speed").astype(float).reshape(-1),
-        angle=attempts.column("complementary_info.release_angle").astype(float).reshape(-1),
+        speed=attempts.column(S.EXECUTED_SPEED).astype(float).reshape(-1),
+        angle=attempts.column(S.RELEASE_ANGLE).astype(float).reshape(-1),
         distance=np.linalg.norm(landing[:, :2] - release[:, :2], axis=1),
         height=landing[:, 2] - release[:, 2],
         mass=attempts.column(S.MASS).astype(float).reshape(-1))
 
 
-def k_labels(attempts: Attempts) -> tuple[np.ndarray, dict]:
-    """k-bar of every attempt (NaN where none explains the throw) and the reasons' counts."""
-    g = throw_geometry(attempts)
-    k, reason = drag_coefficient_with_reason(g.speed, g.distance, g.height, g.mass, g.angle)
-    from cgtl_lr.physics import NoSolution
+def throw_labels_of(attempts: Attempts, max_k: float = PLAUSIBLE_K_MAX) -> ThrowLabels:
+    """k-bar, signed errors and hindsight speed of every attempt (cgtl_lr.rollout.hindsight)."""
+    return throw_labels(attempts.column(S.EXECUTED_SPEED).astype(float).reshape(-1),
+                        attempts.column(S.RELEASE_POSITION).astype(float).reshape(-1, 3),
+                        attempts.column(S.RELEASE_ANGLE).astype(float).reshape(-1),
+                        attempts.column(S.MASS).astype(float).reshape(-1), label_point(attempts),
+                        attempts.column(S.TARGET).astype(float).reshape(-1, 3), max_k)
 
-    counts = {NoSolution(int(r)).name: int((reason == r).sum()) for r in np.unique(reason)}
-    return np.asarray(k, float), counts
+
+def k_labels(attempts: Attempts, max_k: float = PLAUSIBLE_K_MAX) -> tuple[np.ndarray, dict]:
+    """k-bar of every attempt (NaN where none explains the throw) and the reasons' counts."""
+    labels = throw_labels_of(attempts, max_k)
+    counts = {NoSolution(int(r)).name: int((labels.reason == r).sum()) for r in np.unique(labels.reason)}
+    implausible = int(np.sum((labels.reason == NoSolution.OK) & ~np.isfinite(labels.k_bar)))
+    if implausible:
+        counts["OK"] -= implausible
+        counts[f"ABOVE_{max_k:g}_N_S_PER_M"] = implausible
+    return labels.k_bar, {k: v for k, v in counts.items() if v}
 
 
 def labelled_attempts(root: str | Path, with_images: bool = True,
-                      max_k: float = 0.25) -> tuple[Attempts, np.ndarray, dict]:
-    """Thrown attempts with a detected landing and a finite k-bar up to `max_k` (images
+                      max_k: float = PLAUSIBLE_K_MAX) -> tuple[Attempts, np.ndarray, dict]:
+    """Thrown attempts with a detected touch-down and a finite k-bar up to `max_k` (images
     decoded if asked). A k-bar beyond `max_k` N s/m (2.5x the paper's largest) means the
-    landing seen is not where the flight ended (the object bounced back off a wall, or came to
-    rest on a wall top); such attempts are left out and counted too."""
+    point seen is not where the free flight ended; such attempts are left out and counted.
+    A dataset without touch-downs is labelled from the resting place (biased: objects bounce
+    and slide after they land)."""
+    touchdowns = _has_feature(root, S.TOUCHDOWN_POSITION)
+    seen_key = S.TOUCHDOWN_DETECTED if touchdowns else S.LANDING_DETECTED
+    if not touchdowns:
+        logger.warning("%s has no %s: k-bar labels from the resting place", root, S.TOUCHDOWN_POSITION)
+
     def thrown_and_seen(cols):
-        return (cols[S.THROWN].astype(bool).reshape(-1) & cols[S.LANDING_DETECTED].astype(bool).reshape(-1)
+        return (cols[S.THROWN].astype(bool).reshape(-1) & cols[seen_key].astype(bool).reshape(-1)
                 & cols[S.VALID].astype(bool).reshape(-1))
 
     sim_cols = ["sim.object_id"] if _has_feature(root, "sim.object_id") else []
-    attempts = load_attempts(root, LABEL_COLUMNS + sim_cols,
+    attempts = load_attempts(root, LABEL_COLUMNS + (TOUCHDOWN_COLUMNS if touchdowns else []) + sim_cols,
                              videos=[S.COLOR, S.DEPTH] if with_images else [],
                              images=[S.GRASP_MASK] if with_images else [], where=thrown_and_seen)
-    k, counts = k_labels(attempts)
-    finite = np.isfinite(k)
-    implausible = finite & (k > max_k)
-    if implausible.any():
-        counts["OK"] = counts.get("OK", 0) - int(implausible.sum())
-        counts[f"ABOVE_{max_k:g}_N_S_PER_M"] = int(implausible.sum())
-    keep = finite & ~implausible
+    k, counts = k_labels(attempts, max_k)
+    keep = np.isfinite(k)
     info = {"thrown_and_seen": int(len(attempts)), "labelled": int(keep.sum()),
-            "excluded": int((~keep).sum()), "reasons": counts}
+            "excluded": int((~keep).sum()), "reasons": counts,
+            "label_point": "touchdown" if touchdowns else "resting place"}
     return attempts.subset(np.nonzero(keep)[0]), k[keep], info
 
 
@@ -214,6 +235,8 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
         "test_index": attempts.index[test_rows].astype(int).tolist(),
         "test_k_mse": test_mse, "test_k_mse_of_the_mean_label": baseline,
         "seconds": time.perf_counter() - start,
+        "command": " ".join(["cgtl-train", *sys.argv[1:]]) if Path(sys.argv[0]).name == "cgtl-train" else None,
+        "encoder_resolution": policy_cfg.encoder_resolution, "backbone": policy_cfg.backbone,
     }
     (out / "checkpoints" / "last" / "train_info.json").write_text(json.dumps(result, indent=1))
     (out / "metrics.json").write_text(json.dumps(result, indent=1))

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cgtl_lr.policies.base import GraspThrowPolicy
-from cgtl_lr.policies.scripted import HeuristicPolicy, RandomPolicy
+from cgtl_lr.policies.scripted import MAX_SPEED_NOISE, THROW_REFERENCES, HeuristicPolicy, RandomPolicy
 from cgtl_lr.sim.config import GraspConfig
 
 SCRIPTED = {"heuristic": HeuristicPolicy, "random": RandomPolicy}
@@ -26,6 +26,28 @@ class PolicyChoice:
     explore_random: float = 0.0
     explore_rotation: float = 0.0
     explore_jitter_px: float = 0.0
+    # The heuristic's throw (scripted.HeuristicPolicy): its reference v_r (ideal | ltr |
+    # true_k; ltr reads ARE-Net from are_net_path, true_k is simulator-only) and a uniform
+    # compensation in [-speed_noise, speed_noise] m/s around it, for data that teaches throwing.
+    speed_noise: float = 0.0
+    throw_reference: str = "ideal"
+    are_net_path: str | None = None
+
+    def validate(self) -> None:
+        """The throw flags' values, before anything is recorded or evaluated."""
+        if not (isinstance(self.speed_noise, (int, float)) and 0.0 <= self.speed_noise <= MAX_SPEED_NOISE):
+            raise ValueError(f"policy.speed_noise: expected a half-width in m/s in [0, "
+                             f"{MAX_SPEED_NOISE:g}], got {self.speed_noise!r}")
+        if self.throw_reference not in THROW_REFERENCES:
+            raise ValueError(f"policy.throw_reference: expected one of {list(THROW_REFERENCES)}, "
+                             f"got {self.throw_reference!r}")
+        if self.throw_reference == "ltr":
+            if not self.are_net_path:
+                raise ValueError("policy.are_net_path: --policy.throw_reference=ltr needs an ARE-Net "
+                                 "checkpoint directory (cgtl-train --config policies/are_net.yaml)")
+            if not (Path(self.are_net_path) / "config.json").is_file():
+                raise FileNotFoundError(f"policy.are_net_path: expected an ARE-Net checkpoint directory "
+                                        f"with config.json, got {self.are_net_path}")
 
 
 def _trained_policy_classes() -> dict:
@@ -39,19 +61,37 @@ def make_policy(choice: PolicyChoice | None = None, *, seed: int | None = None,
                 rotations: int = GraspConfig.rotations) -> GraspThrowPolicy:
     """The policy `--policy.*` describes: a trained checkpoint, or a scripted one."""
     choice = choice or PolicyChoice()
+    choice.validate()
     if choice.path:
         return load_trained_policy(choice.path, device=choice.device)
     policy_type = choice.type
     if policy_type == "heuristic":
         return HeuristicPolicy(rotations=rotations, seed=seed, explore_random=choice.explore_random,
                                explore_rotation=choice.explore_rotation,
-                               explore_jitter_px=choice.explore_jitter_px)
+                               explore_jitter_px=choice.explore_jitter_px,
+                               speed_noise=choice.speed_noise, throw_reference=choice.throw_reference,
+                               ltr=load_throw_reference(choice))
     if policy_type in SCRIPTED:
         return SCRIPTED[policy_type](rotations=rotations, seed=seed)
     trained = sorted(_trained_policy_classes())
     raise ValueError(
         f"policy.type: expected one of {sorted(SCRIPTED)} (no training needed) or, with "
         f"--policy.path=CHECKPOINT, a trained policy {trained}; got {policy_type!r}")
+
+
+def load_throw_reference(choice: PolicyChoice):
+    """LTR from `--policy.are_net_path` when `--policy.throw_reference=ltr` (else None)."""
+    if choice.throw_reference != "ltr":
+        return None
+    choice.validate()
+    path = Path(choice.are_net_path)
+    from cgtl_lr.policies.are_net.modeling_are_net import AreNetPolicy
+    from cgtl_lr.policies.ltr import LearnedThrowReference
+
+    are_net = AreNetPolicy.from_pretrained(str(path))
+    are_net.to(choice.device)
+    are_net.eval()
+    return LearnedThrowReference(are_net)
 
 
 def load_trained_policy(path: str | Path, device: str = "cpu") -> GraspThrowPolicy:

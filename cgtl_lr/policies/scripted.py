@@ -4,6 +4,12 @@
 object in the heightmap at random, grasp near its middle across its narrow side, and throw
 with the ideal projectile (no drag). `RandomPolicy` samples the action space. Both use only
 what a real robot sees (the heightmap, the measured mass) plus the cell's throw geometry.
+
+The heuristic's throw can also use another reference and explore around it, for recording data
+that teaches throwing: `throw_reference` is `ideal` (the paper's), `ltr` (ARE-Net's k through
+PE-AD, `cgtl_lr.policies.ltr`) or `true_k` (the held object's own calibrated k, simulator
+only: the best a k-estimate can do), and `speed_noise` adds a uniform compensation
+v_c in [-speed_noise, speed_noise] m/s to the reference speed v_r.
 """
 
 from __future__ import annotations
@@ -11,8 +17,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+import math
+
 from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.base import GraspDecision, ThrowDecision
+from cgtl_lr.rollout.attempt import SIM_CALIBRATED_K
 from cgtl_lr.sim.config import BinConfig, CameraConfig, GraspConfig, GripperConfig
 
 
@@ -67,6 +76,10 @@ def finger_clearance(height: np.ndarray, pixel, angle: float, resolution: float,
     return worst
 
 
+THROW_REFERENCES = ("ideal", "ltr", "true_k")
+MAX_SPEED_NOISE = 1.0  # m/s: wider exploration throws mostly out of the box
+
+
 class HeuristicPolicy:
     """Random object, grasp at its middle with the fingers closing across its long axis.
 
@@ -85,15 +98,27 @@ class HeuristicPolicy:
                  resolution: float = BinConfig.inner_size / CameraConfig.heightmap_size,
                  grasp_depth: float = GraspConfig.depth_below_surface,
                  open_width: float = GripperConfig.open_width, explore_random: float = 0.0,
-                 explore_rotation: float = 0.0, explore_jitter_px: float = 0.0):
+                 explore_rotation: float = 0.0, explore_jitter_px: float = 0.0,
+                 speed_noise: float = 0.0, throw_reference: str = "ideal", ltr=None):
         for name, share in (("explore_random", explore_random), ("explore_rotation", explore_rotation)):
             if not 0.0 <= share <= 1.0:
                 raise ValueError(f"policy.{name}: expected a share in [0, 1], got {share!r}")
         if not explore_jitter_px >= 0.0:
             raise ValueError(f"policy.explore_jitter_px: expected pixels >= 0, got {explore_jitter_px!r}")
+        if not (isinstance(speed_noise, (int, float)) and 0.0 <= speed_noise <= MAX_SPEED_NOISE):
+            raise ValueError(f"policy.speed_noise: expected a half-width in m/s in [0, "
+                             f"{MAX_SPEED_NOISE:g}], got {speed_noise!r}")
+        if throw_reference not in THROW_REFERENCES:
+            raise ValueError(f"policy.throw_reference: expected one of {list(THROW_REFERENCES)}, "
+                             f"got {throw_reference!r}")
+        if throw_reference == "ltr" and ltr is None:
+            raise ValueError("policy.are_net_path: --policy.throw_reference=ltr needs an ARE-Net "
+                             "checkpoint directory (cgtl-train --config policies/are_net.yaml)")
+        self.speed_noise, self.throw_reference, self.ltr = float(speed_noise), throw_reference, ltr
         self.rotations = rotations
         self.jitter_px = jitter_px
         self.rng = np.random.default_rng(seed)
+        self.speed_rng = self._speed_rng(seed)
         self.resolution = resolution  # metres per heightmap pixel
         self.grasp_depth = grasp_depth  # fingertips go this far below the local top
         self.open_width = open_width
@@ -104,6 +129,12 @@ class HeuristicPolicy:
     def reset(self, seed: int | None = None) -> None:
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+            self.speed_rng = self._speed_rng(seed)
+
+    @staticmethod
+    def _speed_rng(seed: int | None) -> np.random.Generator:
+        """The speed exploration's own stream: the grasps stay those of the same seed."""
+        return np.random.default_rng(None if seed is None else [int(seed), 1])
 
     def _choose_grasp(self, height: np.ndarray) -> GraspDecision:
         labels, regions = object_regions(height)
@@ -150,9 +181,28 @@ class HeuristicPolicy:
         height = observation["depth"][..., 0] if isinstance(observation, dict) else observation
         return self._choose_grasp(np.asarray(height))
 
+    def reference_speed(self, observation: dict, grasp: GraspDecision | None, geometry: dict) -> float:
+        """v_r of `throw_reference` (NaN where no speed reaches the target)."""
+        mass = float(np.asarray(observation["mass"]).reshape(-1)[0])
+        if self.throw_reference == "ideal":
+            return self.choose_speed(geometry, mass)
+        if self.throw_reference == "true_k":
+            if SIM_CALIBRATED_K not in observation:
+                raise ValueError("policy.throw_reference: true_k needs the simulator's object "
+                                 "(a throw observation with sim.calibrated_k)")
+            k = float(observation[SIM_CALIBRATED_K])
+            return float(release_speed(geometry["distance"], geometry["height"], max(mass, 1e-3), k,
+                                       geometry["elevation"]))
+        pixel = grasp.pixel if grasp is not None else (observation["depth"].shape[1] // 2,) * 2
+        return self.ltr.reference(observation, mass, pixel, geometry,
+                                  mask=observation.get("grasp_mask")).speed
+
     def choose_throw(self, observation: dict, grasp: GraspDecision, geometry: dict) -> ThrowDecision:
-        v = self.choose_speed(geometry, float(np.asarray(observation["mass"]).reshape(-1)[0]))
-        return ThrowDecision(speed=v, reference_speed=v, compensation_speed=0.0)
+        v_r = self.reference_speed(observation, grasp, geometry)
+        if not math.isfinite(v_r):  # the reference reaches nowhere: fall back to the ideal one
+            v_r = self.choose_speed(geometry, float(np.asarray(observation["mass"]).reshape(-1)[0]))
+        v_c = float(self.speed_rng.uniform(-self.speed_noise, self.speed_noise)) if self.speed_noise > 0 else 0.0
+        return ThrowDecision(speed=max(v_r + v_c, 0.05), reference_speed=v_r, compensation_speed=v_c)
 
     def act(self, observation: dict, geometry: dict) -> dict:
         """One env action for the current phase (Gymnasium dict action)."""

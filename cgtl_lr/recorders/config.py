@@ -52,6 +52,7 @@ class RecordConfig:
     progress: bool = True  # show a progress bar
 
     def validate(self) -> None:
+        self.policy.validate()
         if self.dataset.num_episodes < 1:
             raise ValueError(f"dataset.num_episodes: expected an integer >= 1, got {self.dataset.num_episodes}")
         if self.episode.max_attempts < 1:

@@ -62,6 +62,8 @@ def attempt_to_frame(a: Attempt, *, reward: RewardConfig, task: str, include_tru
         S.LANDING_PIXEL: _vec(t.landing_pixel if thrown else None, 2),
         S.LANDING_POSITION: _vec(t.landing_position if thrown else None, 3),
         S.LANDING_DETECTED: _flag(thrown and t.landing_detected),
+        S.TOUCHDOWN_POSITION: _vec(t.touchdown_position if thrown else None, 3),
+        S.TOUCHDOWN_DETECTED: _flag(thrown and t.touchdown_detected),
         S.GRASP_SUCCESS: _flag(grasped),
         S.THROW_SUCCESS: _flag(thrown and t.success),
         S.REWARD: _f32(grasp_reward(grasped, r_t, reward)),
@@ -80,6 +82,9 @@ def attempt_to_frame(a: Attempt, *, reward: RewardConfig, task: str, include_tru
         S.TARGET_COMPARTMENT: np.array([int(a.target_compartment)], np.int64),
         S.GRASP_POSITION: _vec(g.position, 3),
         S.GRASP_ANGLE: _f32(g.angle),
+        S.RANGE_ERROR: _f32(t.range_error if thrown else NAN),
+        S.LATERAL_ERROR: _f32(t.lateral_error if thrown else NAN),
+        S.HINDSIGHT_SPEED: _f32(t.hindsight_speed if thrown else NAN),
         "task": task,
     }
     if include_truth:
@@ -98,6 +103,7 @@ def _truth_features(truth: SimTruth, size: int) -> dict:
         "sim.com_offset": _vec(truth.com_offset, 3),
         "sim.release_velocity": _vec(truth.release_velocity, 3),
         "sim.first_contact": _vec(truth.first_contact, 3),
+        "sim.com_at_first_contact": _vec(truth.com_at_first_contact, 3),
         "sim.rest_position": _vec(truth.rest_position, 3),
         "sim.rest_compartment": np.array([truth.rest_compartment], np.int64),
         "sim.segmentation": np.asarray(seg, np.uint16).reshape(size, size, 1),
@@ -156,7 +162,12 @@ def frame_to_attempt(frame: dict) -> Attempt:
             release_height=float(_scalar(frame, S.RELEASE_HEIGHT)),
             azimuth=float(_scalar(frame, S.AZIMUTH)),
             wrench_trace=(np.full(WRENCH_TRACE_SHAPE, np.nan) if trace is None
-                          else np.asarray(trace, float).reshape(WRENCH_TRACE_SHAPE)))
+                          else np.asarray(trace, float).reshape(WRENCH_TRACE_SHAPE)),
+            touchdown_detected=bool(_scalar(frame, S.TOUCHDOWN_DETECTED, False)),
+            touchdown_position=_array(frame, S.TOUCHDOWN_POSITION, 3),
+            range_error=float(_scalar(frame, S.RANGE_ERROR)),
+            lateral_error=float(_scalar(frame, S.LATERAL_ERROR)),
+            hindsight_speed=float(_scalar(frame, S.HINDSIGHT_SPEED)))
     truth = None
     if "sim.object_id" in frame:
         truth = SimTruth(
@@ -165,6 +176,7 @@ def frame_to_attempt(frame: dict) -> Attempt:
             k_fitted=float(_scalar(frame, "sim.k_fitted")), com_offset=_array(frame, "sim.com_offset", 3),
             release_velocity=_array(frame, "sim.release_velocity", 3),
             first_contact=_array(frame, "sim.first_contact", 3),
+            com_at_first_contact=_array(frame, "sim.com_at_first_contact", 3),
             rest_position=_array(frame, "sim.rest_position", 3),
             rest_compartment=int(_scalar(frame, "sim.rest_compartment", -1)),
             segmentation=_image(frame, "sim.segmentation"))

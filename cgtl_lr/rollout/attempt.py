@@ -20,12 +20,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cgtl_lr.sim.calibration import fitted_linear_k
+from cgtl_lr.rollout.hindsight import throw_labels
+from cgtl_lr.sim.calibration import calibrated_k, fitted_linear_k
 from cgtl_lr.sim.simulator import InvalidAction
 
 logger = logging.getLogger(__name__)
 
 NAN3 = (math.nan, math.nan, math.nan)
+# The throw observation's simulator-only entry: the held object's own calibrated linear k
+# (cgtl_lr.sim.calibration.calibrated_k), for the scripted policy's `true_k` reference.
+SIM_CALIBRATED_K = "sim.calibrated_k"
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,13 @@ class ThrowOutcome:
     release_height: float  # target height relative to r [m]
     azimuth: float  # rad
     wrench_trace: np.ndarray  # (64, 6) wrist wrench during the throw
+    # Where it first arrived at the box (the box camera's burst; NaN when not seen), and what
+    # the throw teaches from it (cgtl_lr.rollout.hindsight; NaN when no touch-down explains it).
+    touchdown_detected: bool = False
+    touchdown_position: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    range_error: float = math.nan  # m, signed along the throw (+ beyond the target)
+    lateral_error: float = math.nan  # m, + left of the throw line
+    hindsight_speed: float = math.nan  # m/s that would have reached the target
 
 
 @dataclass
@@ -86,6 +97,7 @@ class SimTruth:
     com_offset: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # TCP - CoM [m]
     release_velocity: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     first_contact: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    com_at_first_contact: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     rest_position: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     rest_compartment: int = -1
     segmentation: np.ndarray | None = None  # (H, W) pool object id + 1 per pixel, 0 the bin
@@ -174,8 +186,11 @@ def grasp_outcome(result) -> GraspOutcome:
                         np.asarray(result.position), float(result.rotation_angle))
 
 
-def throw_outcome(result) -> ThrowOutcome:
-    d = result.landing
+def throw_outcome(result, mass: float, release_angle: float) -> ThrowOutcome:
+    """The cell's measurements of a throw (`ThrowResult`), with the labels they give."""
+    d, touchdown = result.landing, result.touchdown
+    labels = throw_labels(result.executed_speed, result.release_position, release_angle, mass,
+                          touchdown.position, result.target)
     return ThrowOutcome(
         executed_speed=float(result.executed_speed), overspeed=bool(result.overspeed),
         landing_detected=bool(d.detected), landing_pixel=np.asarray(d.pixel, float),
@@ -183,7 +198,10 @@ def throw_outcome(result) -> ThrowOutcome:
         landing_error=float(result.landing_error),
         landing_compartment=int(result.truth.get("detected_compartment", -1)), release_position=np.asarray(result.release_position),
         release_distance=float(result.release_distance), release_height=float(result.release_height),
-        azimuth=float(result.azimuth), wrench_trace=np.asarray(result.wrench_trace))
+        azimuth=float(result.azimuth), wrench_trace=np.asarray(result.wrench_trace),
+        touchdown_detected=bool(touchdown.detected), touchdown_position=np.asarray(touchdown.position, float),
+        range_error=float(labels.range_error), lateral_error=float(labels.lateral_error),
+        hindsight_speed=float(labels.hindsight_speed))
 
 
 def session_object_ids(sim) -> list[int]:
@@ -213,6 +231,7 @@ def sim_truth(sim, grasp, throw, object_ids: list[int], segmentation: np.ndarray
         truth.k_fitted = fitted_linear_k(throw.truth, truth.true_mass)
         truth.release_velocity = np.asarray(release.get("velocity", NAN3), float)
         truth.first_contact = np.asarray(throw.truth.get("first_contact", NAN3), float)
+        truth.com_at_first_contact = np.asarray(throw.truth.get("com_at_first_contact", NAN3), float)
         truth.rest_position = np.asarray(throw.truth.get("rest_position", NAN3), float)
         truth.rest_compartment = int(throw.truth.get("rest_compartment", -1))
     return truth
@@ -245,6 +264,9 @@ def run_attempt(env, policy, observation: dict, *, object_ids: list[int] | None 
     throw, throw_decision, following = None, None, after
     if valid and grasp is not None and grasp.success:
         throw_obs = dict(after, grasp_mask=grasp.object_mask)
+        held = grasp.truth.get("held_object", -1)
+        if held >= 0:
+            throw_obs[SIM_CALIBRATED_K] = calibrated_k(sim.cell.objects[held], sim.config)
         throw_decision = policy.choose_throw(throw_obs, decision, geometry)
         throw_decision = ThrowDecision(float(throw_decision.speed), float(throw_decision.reference_speed),
                                        float(throw_decision.compensation_speed))
@@ -257,7 +279,8 @@ def run_attempt(env, policy, observation: dict, *, object_ids: list[int] | None 
     attempt = Attempt(
         color=observation["color"], depth=np.asarray(observation["depth"])[..., 0], target=target,
         target_compartment=compartment, release_angle=float(geometry["elevation"]), grasp=decision,
-        grasp_outcome=outcome, throw=throw_decision, throw_outcome=throw_outcome(throw) if throw else None,
+        grasp_outcome=outcome, throw=throw_decision,
+        throw_outcome=throw_outcome(throw, outcome.mass, float(geometry["elevation"])) if throw else None,
         valid=valid, done=bool(terminated or truncated or not valid),
         landing_before=throw.landing_before if throw is not None else None,
         landing_after=throw.landing_after if throw is not None else None,

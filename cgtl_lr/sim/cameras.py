@@ -16,6 +16,11 @@ from cgtl_lr.sim import gl
 from cgtl_lr.sim.cell import ENVIRONMENT_GROUP, OBJECT_GROUP, Cell
 
 
+# Render passes that change only colours (a depth-only frame skips them).
+SHADING_FLAGS = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+                 mujoco.mjtRndFlag.mjRND_SKYBOX)
+
+
 @dataclass
 class Heightmap:
     color: np.ndarray  # (H, W, 3) uint8
@@ -92,7 +97,7 @@ class CellRenderer:
             pass
 
     def _render(self, data, camera_id: int, width: int, height: int, *, scene_only: bool,
-                depth: bool = False, segmentation: bool = False):
+                depth: bool = False, segmentation: bool = False, color: bool = True):
         self._gl.make_current()
         self._camera.fixedcamid = camera_id
         groups = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
@@ -106,12 +111,14 @@ class CellRenderer:
                                mujoco.mjtCatBit.mjCAT_ALL, self._scene)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segmentation
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segmentation
+        for flag in SHADING_FLAGS:  # distances alone need no shading passes
+            self._scene.flags[flag] = color
         rect = mujoco.MjrRect(0, 0, width, height)
         mujoco.mjr_render(rect, self._scene, self._context)
-        rgb = np.empty((height, width, 3), dtype=np.uint8)
+        rgb = np.empty((height, width, 3), dtype=np.uint8) if color or segmentation else None
         z = np.empty((height, width), dtype=np.float32) if depth else None
         mujoco.mjr_readPixels(rgb, z, rect, self._context)
-        rgb = np.flipud(rgb)
+        rgb = np.flipud(rgb) if rgb is not None else None
         if segmentation:
             ids = rgb[..., 0].astype(np.int32) + rgb[..., 1].astype(np.int32) * 256 \
                 + rgb[..., 2].astype(np.int32) * 65536 - 1
@@ -159,6 +166,13 @@ class CellRenderer:
         size = self.cell.config.camera.landing_size
         return self._render(data, self.cell.landing_camera, size, size, scene_only=True,
                             depth=with_depth)
+
+    def landing_distance(self, data, size: int | None = None) -> np.ndarray:
+        """Box camera distances alone (no colour read back), `size` pixels a side (default:
+        the camera's): one frame of a burst."""
+        size = size or self.cell.config.camera.landing_size
+        return self._render(data, self.cell.landing_camera, size, size, scene_only=True,
+                            depth=True, color=False)[1]
 
     def side_view(self, data, width: int = 640, height: int = 480) -> np.ndarray:
         return self._render(data, self.cell.side_camera, width, height, scene_only=False)

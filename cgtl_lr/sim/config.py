@@ -40,6 +40,12 @@ class CameraConfig:
     landing_camera_height: float = 1.1  # perspective camera above the box floor [m]
     landing_fovy_deg: float = 30.0
     depth_noise_std: float = 0.0  # [m], Gaussian, per pixel
+    # The box camera's burst during a throw (depth frames, for the touch-down): frames per
+    # second, seconds from the end of the throw motion, pixels a side (0: landing_size; 160
+    # keeps the touch-down as close as 224 does at two thirds of the rendering).
+    burst_rate: float = 500.0
+    burst_duration: float = 0.6
+    burst_size: int = 160
 
 
 @dataclass

@@ -9,6 +9,7 @@ objects are and whether they are still in the bin.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import mujoco
@@ -28,6 +29,15 @@ DRAG_MIN_SPEED = 0.02  # m/s; slower objects get no drag force (see CellDynamics
 STABILITY_CHECK_EVERY = 25  # steps between divergence checks while tracking a trajectory
 # Contact bits of scene.xml: objects on the bench meet the bench's top plane, others its box.
 ON_BENCH_AFFINITY, OFF_BENCH_AFFINITY = 1 | 2 | 4 | 8, 1 | 2 | 4 | 16
+
+
+@dataclass
+class DynamicsSnapshot:
+    data: mujoco.MjData
+    conaffinity: np.ndarray  # objects switch from the bench's top to its box as they leave it
+    sleep_policy: np.ndarray
+    step_count: int
+    gripper_queue: list
 
 
 class SimulationUnstable(RuntimeError):
@@ -137,6 +147,23 @@ class CellDynamics:
         for i in np.nonzero(off)[0]:
             self.leave_bench(int(i))
 
+    # ----------------------------------------------------------- replay
+    def snapshot(self) -> "DynamicsSnapshot":
+        """Everything that decides how the session goes on from here (see `restore`)."""
+        data = mujoco.MjData(self.model)
+        mujoco.mj_copyData(data, self.model, self.data)
+        return DynamicsSnapshot(data, self.model.geom_conaffinity.copy(),
+                                self.model.tree_sleep_policy.copy(), self.step_count,
+                                list(self._gripper_queue))
+
+    def restore(self, snap: "DynamicsSnapshot") -> None:
+        """Back to the moment of `snap`: the same physics follows from the same commands."""
+        mujoco.mj_copyData(self.data, self.model, snap.data)  # in place: the views stay valid
+        self.model.geom_conaffinity[:] = snap.conaffinity
+        self.model.tree_sleep_policy[:] = snap.sleep_policy
+        self.step_count = snap.step_count
+        self._gripper_queue = list(snap.gripper_queue)
+
     # ----------------------------------------------------------- forces
     def apply_drag(self) -> None:
         """Air drag on every moving object: F = -(k_lin + k_quad |v|) v at its centre of mass.
@@ -205,12 +232,13 @@ class CellDynamics:
             self.check_stable()
 
     def hold(self, q, duration: float, on_chunk: Callable[[int], bool | None] | None = None,
-             chunk: int = 5) -> None:
+             chunk: int = 5, on_step: Callable[[], None] | None = None) -> None:
         """Hold the arm at `q` for `duration` seconds, stepping physics `chunk` steps at a time.
 
         The set-point does not change, so MuJoCo steps in batches; the drag force is refreshed
         every chunk (10 ms), short against the objects' drag time constants (m/k > 0.5 s).
-        `on_chunk(steps_done)` returning True ends the hold early.
+        `on_chunk(steps_done)` returning True ends the hold early. `on_step()` runs after every
+        physics step inside a chunk (the same physics: the chunk's forces stay as they were).
         """
         model, d = self.model, self.data
         listener = self.listener if self.listener is not None and self.listener.recording else None
@@ -223,7 +251,12 @@ class CellDynamics:
                 n = min(chunk, total - done)
                 self._apply_gripper_commands()
                 self.apply_drag()
-                mujoco.mj_step(model, d, nstep=n)
+                if on_step is None:
+                    mujoco.mj_step(model, d, nstep=n)
+                else:
+                    for _ in range(n):
+                        mujoco.mj_step(model, d)
+                        on_step()
                 self.step_count += n
                 done += n
                 self.check_stable()

@@ -9,6 +9,7 @@ image-difference detector), deprojected to the robot frame with the box camera's
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -112,3 +113,175 @@ def detect_landing(before: np.ndarray, after: np.ndarray, after_distance: np.nda
     u, v = float(us.mean()), float(vs.mean())
     distance = float(np.median(np.asarray(after_distance)[region.astype(bool)]))
     return LandingDetection(True, np.array([u, v]), camera.deproject(u, v, distance), area, diff)
+
+
+# ----------------------------------------------------------------------------- touch-down
+@dataclass
+class TouchdownDetection:
+    """Where the thrown object first arrived at the box, from a burst of box-camera frames."""
+
+    detected: bool
+    position: np.ndarray  # (3,) its centre at the touch-down [m], NaN when not detected
+    time: float  # s after the burst's first frame, NaN when not detected
+    frames: int  # burst frames the detector looked at
+    lowered: float = 0.0  # m the last free sighting was lowered to the object's centre
+
+
+# A sighting's height jitters with the face a tumbling object shows the camera; across the
+# image it does not. Departures from the free flight weigh height this much.
+Z_WEIGHT = np.array([1.0, 1.0, 0.5])
+
+
+@dataclass
+class BurstSighting:
+    point: np.ndarray  # (3,) the object's middle height: the centroid ray at the mid-range distance
+    support: np.ndarray  # (3,) the background under it (the frame before the throw)
+    top: float  # height of its highest visible point [m]
+
+
+def sight_objects(before_distance: np.ndarray, distance: np.ndarray, camera: PinholeCamera,
+                  min_closer: float = 0.004, min_area: int = 6) -> list[BurstSighting]:
+    """What moved in one depth frame: each region nearer the camera than in the frame before
+    the throw, largest first. Regions touching the image border are left out (partly out of
+    view, their centroid would be biased). A region's point is its centroid ray at the middle
+    of its 5th-95th percentile distances, which stays near the centre of an object that
+    tumbles (the median distance follows whichever face is up)."""
+    before, distance = np.asarray(before_distance), np.asarray(distance)
+    closer = ((before - distance) > min_closer).astype(np.uint8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(closer, connectivity=8)
+    rows, cols = closer.shape
+    found = []
+    for label in np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1:
+        x, y, w, h, area = stats[label]
+        if area < min_area:
+            break
+        if x == 0 or y == 0 or x + w >= cols or y + h >= rows:
+            continue
+        vs, us = np.nonzero(labels == label)
+        u, v = float(us.mean()), float(vs.mean())
+        near, far = np.percentile(distance[vs, us], [5, 95])
+        point = camera.deproject(u, v, 0.5 * (near + far))
+        support = camera.deproject(u, v, float(np.median(before[vs, us])))
+        top = float(camera.deproject(u, v, near)[2])
+        found.append(BurstSighting(point, support, top))
+    return found
+
+
+def _fit_free_flight(times: np.ndarray, points: np.ndarray):
+    """Per-axis quadratic in time through the sightings (constant acceleration over the
+    short window; with two sightings, gravity alone): a function of time."""
+    t0 = times[-1]
+    tt = times - t0
+    if len(times) >= 3:
+        coeffs = [np.polyfit(tt, points[:, i], 2) for i in range(3)]
+        return lambda t: np.array([np.polyval(c, t - t0) for c in coeffs])
+    g = np.array([0.0, 0.0, -GRAVITY])
+    tau = tt[0]  # < 0: the earlier sighting
+    v = (points[0] - points[-1] - 0.5 * g * tau ** 2) / tau
+    return lambda t: points[-1] + v * (t - t0) + 0.5 * g * (t - t0) ** 2
+
+
+def detect_touchdown(frame: Callable[[int], np.ndarray], count: int, dt: float,
+                     before_distance: np.ndarray, camera: PinholeCamera, *, search_every: int = 10,
+                     coarse_every: int = 10, tolerance: float = 0.008, window: int = 4,
+                     first_frame: int = 0, in_flight: float = 0.03, track_radius: float = 0.05,
+                     resting: list[BurstSighting] | None = None) -> TouchdownDetection:
+    """The touch-down from a burst of `count` box-camera depth frames `dt` seconds apart.
+
+    `frame(i)` returns frame i's distances. While the object flies freely its sightings follow
+    a smooth curve; the touch-down is the first frame where the sighting leaves the curve the
+    previous ones trace by more than `tolerance` metres (or is gone). Frames are looked at
+    every `search_every` from `first_frame` until something flies in view (at least
+    `in_flight` above the background), every `coarse_every` while it flies, then the interval
+    of the first departure is bisected to one frame. Once followed, the object is the region
+    nearest the curve's prediction (within `track_radius`). The touch-down position is where
+    the curve through the last free sightings stood at the last free frame, lowered to the
+    object's centre with the height the object shows lying on something: in `resting` (its
+    sightings at rest, e.g. `sight_objects` of the still images after the throw) or else in
+    the burst's last frame.
+    """
+    looked = [1]
+    nan3 = np.full(3, np.nan)
+    if count < 2:
+        return TouchdownDetection(False, nan3, float("nan"), 0)
+    # Whatever else moves in the box (an earlier throw's object still creeping) is in the
+    # burst's first frame too: the thrown object is what is nearer than both.
+    before_distance = np.minimum(before_distance, frame(0))
+
+    def follow(i: int, free: list) -> BurstSighting | None:
+        looked[0] += 1
+        found = sight_objects(before_distance, frame(i), camera)
+        if len(free) < 2:  # nothing to predict from yet: what flies high above the background
+            flying = [f for f in found if f.point[2] - f.support[2] > in_flight]
+            return flying[0] if flying else None
+        if not found:
+            return None
+        predicted = _prediction(free[-window:], i, dt)
+        nearest = min(found, key=lambda f: np.linalg.norm(f.point - predicted))
+        return nearest if np.linalg.norm(nearest.point - predicted) < track_radius else None
+
+    free: list[tuple[int, BurstSighting]] = []
+    i, departed = first_frame, None
+    while i < count:
+        s = follow(i, free)
+        if s is None:
+            if free:  # gone after flying in view: it hit something (or left the view)
+                departed = i
+                break
+            i += search_every
+            continue
+        if len(free) >= 2 and _departs(free[-window:], i, s, dt, tolerance):
+            # A tumbling object's sighting jitters: it has left the curve only if it is still
+            # off it half a step later.
+            j = min(i + max(1, coarse_every // 2), count - 1)
+            again = follow(j, free) if j > i else None
+            if j == i or again is None or _departs(free[-window:], j, again, dt, tolerance):
+                departed = i
+                break
+        free.append((i, s))
+        i += coarse_every
+    if departed is None or len(free) < 2:
+        return TouchdownDetection(False, nan3, float("nan"), looked[0])
+    fit_on = free[-window:]
+    last = free[-1]
+    lo, hi = last[0], departed
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        s = follow(mid, fit_on)
+        if s is None or _departs(fit_on, mid, s, dt, tolerance):
+            hi = mid
+        else:
+            lo, last = mid, (mid, s)
+            free.append(last)
+    # The curve through the free sightings of the last `window` coarse steps, where it stood at
+    # the last free frame: a tumbling object's silhouette centre wanders about its centre.
+    recent = sorted((f for f in free if f[0] >= lo - window * coarse_every), key=lambda f: f[0])
+    centre = _prediction(recent, lo, dt) if len(recent) >= 3 else last[1].point.copy()
+    if resting is None:
+        ends = sight_objects(before_distance, frame(count - 1), camera)
+        looked[0] += 1
+    else:
+        ends = resting
+    lowered = 0.0
+    if ends:  # the object as it lies: its point's height above the middle of its thickness
+        end = min(ends, key=lambda f: np.linalg.norm(f.point[:2] - centre[:2]))
+        middle = 0.5 * (end.top + end.support[2])
+        lowered = float(np.clip(end.point[2] - middle, 0.0, 0.05))
+        centre[2] -= lowered
+    return TouchdownDetection(True, centre, last[0] * dt, looked[0], lowered)
+
+
+def _prediction(free: list, i: int, dt: float) -> np.ndarray:
+    times = np.array([j * dt for j, _ in free])
+    points = np.array([f.point for _, f in free])
+    return _fit_free_flight(times, points)(i * dt)
+
+
+def _departs(free: list, i: int, s: BurstSighting, dt: float, tolerance: float) -> bool:
+    """Sighting `s` of frame i is off the curve through `free`: farther from it than
+    `tolerance`, or than three times the curve's own scatter about those sightings."""
+    times = np.array([j * dt for j, _ in free])
+    points = np.array([f.point for _, f in free])
+    fit = _fit_free_flight(times, points)
+    scatter = np.sqrt(np.mean([np.sum((Z_WEIGHT * (fit(t) - p)) ** 2) for t, p in zip(times, points)]))
+    return bool(np.linalg.norm(Z_WEIGHT * (s.point - fit(i * dt))) > max(tolerance, 3.0 * scatter))

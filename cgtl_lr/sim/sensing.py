@@ -93,6 +93,10 @@ class CellViews:
         self._observed = (step, hm)
         return hm
 
+    def forget(self) -> None:
+        """Drop the cached heightmap (the state was restored: the step count repeats)."""
+        self._observed = None
+
     def observe_without(self, obj: int) -> Heightmap:
         """The heightmap with object `obj` left out (-1: all in), as if carried out of view."""
         if obj < 0:
@@ -121,6 +125,73 @@ class CellViews:
 
     def side_view(self, width: int = 640, height: int = 480) -> np.ndarray:
         return self.renderer.side_view(self.dynamics.data, width, height)
+
+
+class BoxCameraBurst:
+    """A burst of box-camera depth frames, `1 / rate` seconds apart, from the moment it starts.
+
+    Like a high-speed camera's ring buffer, every frame is taken; the detector reads only the
+    ones it asks for. The simulator keeps each frame's state (the joint positions, a few
+    hundred numbers) and renders a frame the first time it is read, from a copy of the state,
+    so looking at a frame never disturbs the physics.
+    """
+
+    def __init__(self, views: "CellViews", capacity: int, every: int, size: int):
+        self.views, self.capacity, self.every, self.size = views, capacity, every, size
+        model = views.dynamics.model
+        self._scratch = mujoco.MjData(model)
+        self._states: list[np.ndarray] = []
+        self._steps = 0
+        self._rendered: dict[int, np.ndarray] = {}
+
+    @classmethod
+    def for_scene(cls, views: "CellViews") -> "BoxCameraBurst":
+        cam, dt = views.config.camera, views.dynamics.dt
+        every = max(1, int(round(1.0 / (cam.burst_rate * dt))))
+        capacity = int(round(cam.burst_duration / (every * dt)))
+        return cls(views, capacity, every, cam.burst_size or cam.landing_size)
+
+    @property
+    def recording(self) -> bool:
+        return len(self._states) < self.capacity
+
+    @property
+    def steps_left(self) -> int:
+        """Physics steps until the last frame is taken."""
+        return max(0, (self.capacity - len(self._states)) * self.every - self._steps % self.every)
+
+    @property
+    def frame_interval(self) -> float:
+        return self.every * self.views.dynamics.dt
+
+    def __len__(self) -> int:
+        return len(self._states)
+
+    def after_step(self) -> None:
+        """Called after every physics step since the burst started: keeps every `every`-th."""
+        if self._steps % self.every == 0 and self.recording:
+            self._states.append(self.views.dynamics.data.qpos.copy())
+        self._steps += 1
+
+    def frame(self, i: int) -> np.ndarray:
+        """Frame i's distances along the optical axis [m]."""
+        if i not in self._rendered:
+            model = self.views.dynamics.model
+            self._scratch.qpos[:] = self._states[i]
+            mujoco.mj_kinematics(model, self._scratch)
+            with self.views.stopwatch("render"):
+                self._rendered[i] = self.views.renderer.landing_distance(self._scratch, self.size)
+        return self._rendered[i]
+
+    def camera(self) -> PinholeCamera:
+        """The box camera at the burst's frame size."""
+        cam = self.views.landing_camera()
+        return PinholeCamera(cam.position, cam.fovy_deg, self.size, self.size)
+
+    def before(self) -> np.ndarray:
+        """The box camera's distances now (before the throw), at the burst's frame size."""
+        with self.views.stopwatch("render"):
+            return self.views.renderer.landing_distance(self.views.dynamics.data, self.size)
 
 
 class VideoCapture:

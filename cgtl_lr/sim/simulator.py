@@ -139,6 +139,19 @@ class GraspThrowSimulator:
         self.dynamics.update_bench_contacts()
         self.in_bin = self.dynamics.objects_in_bin()
 
+    # ---------------------------------------------------------------- replay
+    def snapshot(self) -> dict:
+        """The session's state now: `restore(snapshot)` returns to it, so the same action can
+        be tried again from the same moment (e.g. one grasped object thrown at several speeds)."""
+        return {"dynamics": self.dynamics.snapshot(), "rng": self._rng.bit_generator.state,
+                "in_bin": self.in_bin.copy()}
+
+    def restore(self, snapshot: dict) -> None:
+        self.dynamics.restore(snapshot["dynamics"])
+        self._rng.bit_generator.state = snapshot["rng"]
+        self.in_bin = snapshot["in_bin"].copy()
+        self.views.forget()
+
     # --------------------------------------------------------------- sensing
     def observe(self, with_segmentation: bool = False) -> Heightmap:
         """The bin's RGB-D heightmap now (the same images for two calls at one step)."""

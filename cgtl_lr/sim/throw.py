@@ -14,14 +14,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cgtl_lr.physics import flight_time
 from cgtl_lr.sim import kinematics as kin
 from cgtl_lr.sim import planning
 from cgtl_lr.sim.actions import validate_speed
 from cgtl_lr.sim.config import SceneConfig, ThrowConfig
 from cgtl_lr.sim.contacts import GripContacts
 from cgtl_lr.sim.dynamics import HOME_Q, CellDynamics
-from cgtl_lr.sim.perception import LandingDetection, detect_landing
-from cgtl_lr.sim.sensing import CellViews, WristSensor
+from cgtl_lr.sim.perception import (LandingDetection, TouchdownDetection, detect_landing,
+                                    detect_touchdown, sight_objects)
+from cgtl_lr.sim.sensing import BoxCameraBurst, CellViews, WristSensor
 from cgtl_lr.sim.stopwatch import Stopwatch
 
 WRENCH_TRACE_LENGTH = 64  # samples of the wrist wrench kept from each throw
@@ -29,6 +31,7 @@ P0_HOLD_TIME = 0.08  # s at p0 before the swing: the payload stops swinging
 REST_SPEED = 0.02  # m/s: a landed object slower than this ...
 REST_CHECK_EVERY = 25  # ... at this many steps' interval ...
 REST_CHECKS = 3  # ... this many times in a row is at rest
+TOUCHDOWN_LOOK_BEFORE = 0.10  # s before a drag-free throw's arrival the burst is looked at
 
 
 @dataclass
@@ -43,7 +46,8 @@ class ThrowResult:
     release_height: float  # r_z - target_z (negative: target below the release point)
     release_distance: float  # horizontal distance from r to the target
     azimuth: float
-    landing: LandingDetection
+    landing: LandingDetection  # where it came to rest (the success criterion's compartment)
+    touchdown: TouchdownDetection  # where it first arrived at the box (the burst of frames)
     landing_before: np.ndarray  # box camera images
     landing_after: np.ndarray
     success: bool  # landed in the target compartment (from the detected landing position)
@@ -88,7 +92,9 @@ class ThrowPrimitive:
             q_p0 = self._p0_configuration(geo)
         dyn.run(planning.joint_move(dyn.arm_q_target, q_p0, dyn.dt, cfg.grasp.speed_scale))
         dyn.hold(q_p0, P0_HOLD_TIME)
-        before_rgb = self.views.landing_view(with_depth=False)
+        before_rgb, before_dist = self.views.landing_view()
+        burst = BoxCameraBurst.for_scene(self.views)
+        before_burst = burst.before()
         held = self.contacts.held_object(d)
         if held < 0:
             held = self.contacts.lifted_object(d, dyn.object_positions()[:, 2])
@@ -127,9 +133,18 @@ class ThrowPrimitive:
         dyn.run(plan.trajectory, on_step=during_throw)
         # Head back over the bin while the object is in the air.
         back = planning.joint_move(plan.trajectory.q[-1], HOME_Q, dyn.dt, cfg.grasp.speed_scale)
-        landing_truth = FlightWatch(dyn, self.contacts, held, t.flight_timeout).follow(back)
+        landing_truth = FlightWatch(dyn, self.contacts, held, t.flight_timeout, burst).follow(back)
         after_rgb, after_dist = self.views.landing_view()
         detection = detect_landing(before_rgb, after_rgb, after_dist, self.views.landing_camera())
+        # Where in the burst to start looking: a while before a drag-free throw would reach the
+        # target (the burst starts when the throw motion ends, after the release).
+        burst_start = (len(plan.trajectory) - open_at) * dyn.dt - cfg.gripper.command_latency
+        arrival = float(flight_time(geo["distance"], max(plan.executed_speed, 1e-3), geo["elevation"], 1.0, 0.0))
+        first_frame = int(max(0.0, arrival - TOUCHDOWN_LOOK_BEFORE - burst_start) / burst.frame_interval) \
+            if np.isfinite(arrival) else 0
+        resting = sight_objects(before_dist, after_dist, self.views.landing_camera())
+        touchdown = detect_touchdown(burst.frame, len(burst), burst.frame_interval, before_burst,
+                                     burst.camera(), first_frame=first_frame, resting=resting)
         if detection.detected:
             landed_compartment = cell.box.compartment_of(detection.position[:2])
             error = float(np.linalg.norm(detection.position[:2] - target[:2]))
@@ -155,7 +170,7 @@ class ThrowPrimitive:
             executed_speed=plan.executed_speed, overspeed=plan.overspeed,
             max_feasible_speed=plan.max_feasible_speed, release_position=plan.release_position,
             release_height=geo["height"], release_distance=geo["distance"], azimuth=geo["azimuth"],
-            landing=detection, landing_before=before_rgb, landing_after=after_rgb,
+            landing=detection, touchdown=touchdown, landing_before=before_rgb, landing_after=after_rgb,
             success=success, landing_error=error, wrench_trace=trace_arr[idx], truth=truth,
         )
 
@@ -181,10 +196,12 @@ class ThrowPrimitive:
 
 class FlightWatch:
     """Follows thrown object `obj` (-1: none) to its first contact with anything but the
-    gripper, then until it rests or `timeout` seconds pass since the release's end."""
+    gripper, then until it rests or `timeout` seconds pass since the release's end; the box
+    camera's `burst` (if any) takes its frames meanwhile."""
 
-    def __init__(self, dynamics: CellDynamics, contacts: GripContacts, obj: int, timeout: float):
-        self.dynamics, self.timeout, self.obj = dynamics, timeout, obj
+    def __init__(self, dynamics: CellDynamics, contacts: GripContacts, obj: int, timeout: float,
+                 burst: BoxCameraBurst | None = None):
+        self.dynamics, self.timeout, self.obj, self.burst = dynamics, timeout, obj, burst
         self.steps = 0
         self.first: dict = {}  # first_contact, flight_time, com_at_first_contact
         self.still = 0  # rest checks in a row the object passed
@@ -206,19 +223,35 @@ class FlightWatch:
                     "com_at_first_contact": np.full(3, np.nan)}
         done = [False]
 
+        burst = self.burst
+
         def on_step(_k: int) -> bool:
+            if burst is not None:
+                burst.after_step()
             done[0] = self._watch(1)
             return done[0]
+
+        def every_step() -> None:  # the burst's frames while the rest checks step in chunks
+            if burst.recording:
+                burst.after_step()
 
         dyn.run(arm_path, on_step=on_step)
         q_end = arm_path.q[-1]
         remaining = self.timeout - self.steps * dyn.dt
         if not done[0] and not self.first and remaining > 0:  # still in the air: step by step
-            dyn.hold(q_end, remaining, on_chunk=lambda n: self._watch(1), chunk=1)
-        remaining = self.timeout - self.steps * dyn.dt
+            dyn.hold(q_end, remaining, on_chunk=lambda n: on_step(0), chunk=1)
+        remaining = int(round((self.timeout - self.steps * dyn.dt) / dyn.dt))
         if self.first and self.still < REST_CHECKS and remaining > 0:
-            dyn.hold(q_end, remaining, on_chunk=lambda n: self._watch(REST_CHECK_EVERY),
-                     chunk=REST_CHECK_EVERY)
+            # Rest checks every REST_CHECK_EVERY steps; the burst's last frames are taken step by
+            # step within whole chunks, so the physics is that of one hold.
+            framed = 0
+            if burst is not None and burst.recording:
+                framed = min(remaining, -(-burst.steps_left // REST_CHECK_EVERY) * REST_CHECK_EVERY)
+                dyn.hold(q_end, framed * dyn.dt, on_chunk=lambda n: self._watch(REST_CHECK_EVERY),
+                         chunk=REST_CHECK_EVERY, on_step=every_step)
+            if self.still < REST_CHECKS and remaining > framed:
+                dyn.hold(q_end, (remaining - framed) * dyn.dt, chunk=REST_CHECK_EVERY,
+                         on_chunk=lambda n: self._watch(REST_CHECK_EVERY))
         rest = dyn.data.xipos[self.body].copy()
         box = dyn.cell.box
         in_box = rest[2] < box.floor_height + self.dynamics.config.box.wall_height

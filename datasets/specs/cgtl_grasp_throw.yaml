@@ -138,6 +138,21 @@ features:
     unit: "1"
     source: robot
     description: The image difference found the landed object.
+  landing.touchdown_position:
+    dtype: float32
+    shape: [3]
+    names: [x, y, z]
+    unit: [m, m, m]
+    source: robot
+    nan_when: landing.touchdown_detected is false
+    nan_unless: landing.touchdown_detected  # NaN allowed only where this is false
+    description: Where the thrown object first arrived at the box (its centre), from a burst of box-camera depth frames during the descent - the end of its free flight, before it bounced or slid to landing.position.
+  landing.touchdown_detected:
+    dtype: bool
+    shape: [1]
+    unit: "1"
+    source: robot
+    description: The box camera's burst followed the object's free flight to its touch-down.
   grasp.success:
     dtype: bool
     shape: [1]
@@ -260,6 +275,30 @@ features:
     unit: rad
     source: robot
     description: Finger closing direction phi in the world xy plane.
+  complementary_info.range_error:
+    dtype: float32
+    shape: [1]
+    unit: m
+    source: robot
+    nan_when: no touch-down was seen, or no drag coefficient explains it
+    nan_unless: null  # NaN allowed (no single flag says when)
+    description: Signed range error along the throw - where the flight PE-AD fits to the touch-down (its k-bar) crosses the target's height, minus the target's distance (+ beyond the target, - short).
+  complementary_info.lateral_error:
+    dtype: float32
+    shape: [1]
+    unit: m
+    source: robot
+    nan_when: landing.touchdown_detected is false
+    nan_unless: landing.touchdown_detected  # NaN allowed only where this is false
+    description: Touch-down's horizontal offset from the throw line (release point to target), + to the left seen from the release point.
+  complementary_info.hindsight_speed:
+    dtype: float32
+    shape: [1]
+    unit: m/s
+    source: robot
+    nan_when: no touch-down was seen, or no drag coefficient explains it
+    nan_unless: null  # NaN allowed (no single flag says when)
+    description: The release speed that would have reached the target given the throw's own k-bar (PE-AD from the touch-down; a touch-down farther than drag-free counts as k = 0).
   sim.object_id:
     dtype: int64
     shape: [1]
@@ -322,6 +361,14 @@ features:
     nan_when: no throw or no touch-down
     nan_unless: null  # NaN allowed (no single flag says when)
     description: Physics point of the thrown object's first contact after the release.
+  sim.com_at_first_contact:
+    dtype: float32
+    shape: [3]
+    unit: [m, m, m]
+    source: sim
+    nan_when: no throw or no touch-down
+    nan_unless: null  # NaN allowed (no single flag says when)
+    description: Thrown object's centre of mass at its first contact after the release (what landing.touchdown_position measures).
   sim.rest_position:
     dtype: float32
     shape: [3]

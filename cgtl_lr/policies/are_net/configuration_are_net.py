@@ -9,6 +9,7 @@ from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.policies.config_common import SingleStepAdamPolicy
+from cgtl_lr.rollout.hindsight import PLAUSIBLE_K_MAX
 
 
 @PreTrainedConfig.register_subclass("are_net")
@@ -24,7 +25,8 @@ class AreNetConfig(SingleStepAdamPolicy, PreTrainedConfig):
     fusion_channels: int = 256
     mass_scale: float = 0.1  # kg: the mass enters the network as m / mass_scale
     depth_scale: float = 0.1  # m: heights enter as h / depth_scale
-    k_max: float = 0.25  # N s/m: the ARC-map is k_max * sigmoid(logits), so 0 <= k <= k_max
+    # N s/m: the ARC-map is k_max * sigmoid(logits), so 0 <= k <= k_max; labels above it are left out
+    k_max: float = PLAUSIBLE_K_MAX
     smooth_l1_delta: float = 0.01  # delta of Eq. 8 [N s/m]
     grasp_patch_radius: int = 6  # px: where k is read when no mask is known (around the grasp)
 

@@ -1,0 +1,188 @@
+"""The throw alone, measured: every grasp's throw replayed from the same pre-throw state with
+each throw reference, and a speed sweep that finds the speeds that hit at all.
+
+`run_throw_bench` makes `grasps` heuristic grasps (fixed seeds: bin session s is seeded s, the
+grasp policy too), picks a target compartment for each (seeded), takes a snapshot of the cell
+holding the object, and throws once per reference, restoring the snapshot before each:
+
+- `ideal`: the drag-free speed (PE-AD at k = 0);
+- `true_k`: PE-AD with the object's own calibrated k (simulator-only; the upper reference);
+- `ltr`: PE-AD with ARE-Net's k at the grasped object (a trained ARE-Net);
+- `ltr_mtc`: a trained CGTL policy's throw, LTR plus MTC-Net's compensation (greedy);
+- `oracle`: a sweep of `sweep` speeds over 0.6-1.9x the drag-free speed; a hit if any hits.
+
+A hit is the object resting in the target compartment (the simulator's resting place). Each
+throw also measures the touch-down detector: its distance from the centre of mass at the true
+first contact, and k-bar from it against k-bar from that true point (same PE-AD label).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cgtl_lr.physics import release_speed
+from cgtl_lr.policies.scripted import HeuristicPolicy
+from cgtl_lr.rollout.hindsight import throw_labels
+from cgtl_lr.sim.calibration import calibrated_k
+from cgtl_lr.sim.config import SceneConfig
+from cgtl_lr.sim.simulator import GraspThrowSimulator
+
+REFERENCES = ("ideal", "true_k", "ltr", "ltr_mtc")
+SWEEP = (0.6, 1.9)  # x the drag-free speed
+
+
+@dataclass
+class ThrowBenchConfig:
+    grasps: int = 90
+    objects: str = "seen"
+    sweep: int = 27  # speeds of the oracle sweep (0.05x apart over 0.6-1.9x)
+    seed: int = 0
+    max_attempts_per_session: int = 12
+
+
+@dataclass
+class GraspRecord:
+    object_name: str
+    mass: float
+    target_compartment: int
+    ideal_speed: float
+    speeds: dict = field(default_factory=dict)  # reference -> commanded speed
+    hits: dict = field(default_factory=dict)  # reference -> hit
+    sweep_speeds: list = field(default_factory=list)
+    sweep_hits: list = field(default_factory=list)
+    touchdown_errors: list = field(default_factory=list)  # m, per throw with a box first contact
+    label_k_errors: list = field(default_factory=list)  # N s/m, same throws
+
+
+def _box_first_contact(sim: GraspThrowSimulator, throw) -> bool:
+    """The object's first contact after the release was with the box (not the bench, the bin)."""
+    com = np.asarray(throw.truth.get("com_at_first_contact", np.full(3, np.nan)), float)
+    box = sim.config.box
+    return bool(np.all(np.isfinite(com)) and com[2] < box.floor_z + box.wall_height + 0.05)
+
+
+def _measure_touchdown(sim, throw, mass: float, angle: float, record: GraspRecord) -> None:
+    if not (throw.touchdown.detected and _box_first_contact(sim, throw)):
+        return
+    true = np.asarray(throw.truth["com_at_first_contact"], float)
+    points = np.stack([throw.touchdown.position, true])
+    labels = throw_labels(np.full(2, throw.executed_speed), np.stack([throw.release_position] * 2),
+                          np.full(2, angle), np.full(2, mass), points, np.stack([throw.target] * 2))
+    record.touchdown_errors.append(float(np.linalg.norm(points[0] - points[1])))
+    k = labels.k_bar
+    record.label_k_errors.append(float(abs(k[0] - k[1])) if np.all(np.isfinite(k)) else math.inf)
+
+
+def run_throw_bench(cfg: ThrowBenchConfig, ltr=None, cgtl=None, progress=None) -> dict:
+    """Replay every grasp's throw with each reference (`ltr`: a LearnedThrowReference, `cgtl`:
+    a CGTL-family policy with MTC-Net; a reference without its model is skipped)."""
+    sim = GraspThrowSimulator(SceneConfig(objects=cfg.objects))
+    rng = np.random.default_rng([cfg.seed, 7])
+    records: list[GraspRecord] = []
+    session = 0
+    while len(records) < cfg.grasps:
+        sim.reset(seed=cfg.seed + session)
+        policy = HeuristicPolicy(seed=cfg.seed + session)
+        session += 1
+        for _ in range(cfg.max_attempts_per_session):
+            if len(records) >= cfg.grasps or sim.bin_empty:
+                break
+            before = sim.observe()
+            choice = policy.choose_grasp(before.height)
+            grasp = sim.grasp(choice.pixel, choice.rotation)
+            if not grasp.success:
+                continue
+            records.append(_throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl))
+            if progress:
+                progress(len(records), records[-1])
+    return summarize(records, cfg, ltr is not None, cgtl is not None)
+
+
+def _throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl) -> GraspRecord:
+    compartment = int(rng.integers(sim.cell.box.num_compartments))
+    target = sim.compartment_target(compartment)
+    geo = sim.throw_geometry(target)
+    d, h, a = geo["distance"], geo["height"], geo["elevation"]
+    mass = float(grasp.mass)
+    held = grasp.truth.get("held_object", -1)
+    ideal = float(release_speed(d, h, 1.0, 0.0, a))
+    speeds = {"ideal": ideal,
+              "true_k": float(release_speed(d, h, max(mass, 1e-3), calibrated_k(sim.cell.objects[held], sim.config), a))}
+    observation = {"color": before.color, "depth": before.height[..., None].astype(np.float32),
+                   "target": target.astype(np.float32), "mass": np.array([mass], np.float32),
+                   "grasp_mask": grasp.object_mask}
+    if ltr is not None:
+        speeds["ltr"] = float(ltr.reference(observation, mass, choice.pixel, geo, mask=grasp.object_mask).speed)
+    if cgtl is not None:
+        cgtl.reset(cfg.seed)
+        speeds["ltr_mtc"] = float(cgtl.choose_throw(observation, choice, geo).speed)
+    record = GraspRecord(grasp.truth.get("object_name", ""), mass, compartment, ideal)
+    snapshot = sim.snapshot()
+
+    def throw(speed: float) -> bool:
+        sim.restore(snapshot)
+        if not math.isfinite(speed):
+            return False
+        result = sim.throw(target, speed, compartment)
+        _measure_touchdown(sim, result, mass, a, record)
+        return int(result.truth.get("rest_compartment", -1)) == compartment
+
+    for name, speed in speeds.items():
+        record.speeds[name] = speed
+        record.hits[name] = throw(speed)
+    record.sweep_speeds = [float(ideal * f) for f in np.linspace(*SWEEP, cfg.sweep)]
+    record.sweep_hits = [throw(v) for v in record.sweep_speeds]
+    sim.restore(snapshot)
+    return record
+
+
+def hit_window(record: GraspRecord) -> tuple[float, float] | None:
+    """The widest run of consecutive hitting sweep speeds (lo, hi) [m/s], None if none hits."""
+    best, start = None, None
+    speeds, hits = record.sweep_speeds, record.sweep_hits + [False]
+    for i, hit in enumerate(hits):
+        if hit and start is None:
+            start = i
+        if not hit and start is not None:
+            if best is None or i - 1 - start > best[1] - best[0]:
+                best = (start, i - 1)
+            start = None
+    return None if best is None else (speeds[best[0]], speeds[best[1]])
+
+
+def summarize(records: list[GraspRecord], cfg: ThrowBenchConfig, has_ltr: bool, has_cgtl: bool) -> dict:
+    def tsr(name: str):
+        rows = [r.hits[name] for r in records if name in r.hits]
+        return float(np.mean(rows)) if rows else None
+
+    errors = [e for r in records for e in r.touchdown_errors]
+    k_errors = [e for r in records for e in r.label_k_errors]
+    windows = [hit_window(r) for r in records]
+    widths = [hi - lo for w in windows if w for lo, hi in [w]]
+    out = {
+        "grasps": len(records), "objects": cfg.objects, "seed": cfg.seed,
+        "ideal_tsr": tsr("ideal"), "true_k_tsr": tsr("true_k"),
+        "ltr_tsr": tsr("ltr") if has_ltr else None, "ltr_mtc_tsr": tsr("ltr_mtc") if has_cgtl else None,
+        "oracle_tsr": float(np.mean([any(r.sweep_hits) for r in records])) if records else None,
+        "touchdown_error_median_m": float(np.median(errors)) if errors else None,
+        "touchdown_throws": len(errors),
+        "label_k_error_p80": float(np.percentile(k_errors, 80)) if k_errors else None,
+        "label_k_within_0_01": float(np.mean(np.asarray(k_errors) < 0.01)) if k_errors else None,
+        "hit_window_median_m_s": float(np.median(widths)) if widths else None,
+        "per_grasp": [{"object": r.object_name, "mass": r.mass, "target": r.target_compartment,
+                       "ideal_speed": r.ideal_speed, "speeds": r.speeds, "hits": r.hits,
+                       "window": hit_window(r), "sweep_speeds": r.sweep_speeds,
+                       "sweep_hits": r.sweep_hits} for r in records],
+    }
+    per_object: dict = {}
+    for r in records:
+        row = per_object.setdefault(r.object_name, {"grasps": 0, **{n: 0 for n in (*REFERENCES, "oracle")}})
+        row["grasps"] += 1
+        for name, hit in r.hits.items():
+            row[name] += int(hit)
+        row["oracle"] += int(any(r.sweep_hits))
+    out["per_object"] = per_object
+    return out

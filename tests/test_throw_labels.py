@@ -1,0 +1,157 @@
+"""Throws that teach: the touch-down the box camera sees, the signed errors and the hindsight
+speed, the throw references and speed exploration of the scripted policy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cgtl_lr.physics import release_speed
+from cgtl_lr.policies.scripted import HeuristicPolicy
+from cgtl_lr.rollout.hindsight import throw_labels
+from cgtl_lr.sim.calibration import calibrated_k
+from cgtl_lr.sim.config import SceneConfig
+from cgtl_lr.sim.simulator import GraspThrowSimulator
+
+from cli import assert_one_line_error, run_cli
+
+
+def grasped_scene(seed: int):
+    """A bin session of 8 seen objects with one of them in the hand (heuristic grasps)."""
+    sim = GraspThrowSimulator(SceneConfig())
+    sim.reset(seed=seed)
+    policy = HeuristicPolicy(seed=seed)
+    for _ in range(8):
+        choice = policy.choose_grasp(sim.observe().height)
+        grasp = sim.grasp(choice.pixel, choice.rotation)
+        if grasp.success:
+            return sim, grasp
+    raise AssertionError(f"no successful heuristic grasp in bin session {seed}")
+
+
+def ideal_speed(sim, target) -> float:
+    geo = sim.throw_geometry(target)
+    return float(release_speed(geo["distance"], geo["height"], 1.0, 0.0, geo["elevation"]))
+
+
+@pytest.fixture(scope="module")
+def throws():
+    """Five throws of different objects and compartments, each with its grasp."""
+    out = []
+    for seed in range(5):
+        sim, grasp = grasped_scene(100 + seed)
+        target = sim.compartment_target(seed % 8)
+        out.append((sim, grasp, sim.throw(target, 1.1 * ideal_speed(sim, target), seed % 8)))
+    return out
+
+
+def test_touchdown_is_where_the_object_first_touched_the_box(throws):
+    errors = []
+    for sim, grasp, throw in throws:
+        assert throw.touchdown.detected, throw.truth["object_name"]
+        true = np.asarray(throw.truth["com_at_first_contact"])
+        errors.append(np.linalg.norm(throw.touchdown.position - true))
+        # the resting place is another point: objects bounce and slide after they land
+        assert throw.touchdown.frames < 25  # a burst of frames, not a video
+    assert np.median(errors) < 0.015, errors
+    assert max(errors) < 0.05, errors
+
+
+def test_touchdown_labels_match_the_true_first_contact_and_the_rest_does_not(throws):
+    for sim, grasp, throw in throws:
+        points = np.stack([throw.touchdown.position, throw.truth["com_at_first_contact"]])
+        labels = throw_labels(throw.executed_speed, throw.release_position, np.deg2rad(45.0),
+                              grasp.mass, points, throw.target)
+        assert abs(labels.k_bar[0] - labels.k_bar[1]) < 0.01, throw.truth["object_name"]
+        assert abs(labels.lateral_error[0] - labels.lateral_error[1]) < 0.01
+
+
+def test_signed_errors_on_a_hand_made_throw():
+    """A drag-free flight through a point 5 cm beyond the target and 2 cm to its left."""
+    release, target = np.array([0.0, 0.3, 0.25]), np.array([0.0, 0.8, -0.3])
+    d, h, angle, v = 0.5, -0.55, np.deg2rad(45.0), 0.0
+    v = float(release_speed(d + 0.05, h, 0.05, 0.0, angle))  # lands 5 cm beyond, at the floor
+    touchdown = np.array([-0.02, 0.3 + d + 0.05, -0.3])
+    labels = throw_labels(v, release, angle, 0.05, touchdown, target)
+    assert labels.range_error == pytest.approx(0.05, abs=1e-3)
+    assert labels.lateral_error == pytest.approx(0.02, abs=1e-9)  # -x is left, looking along +y
+    # no drag explains a throw beyond the drag-free parabola: k = 0 for the hindsight speed
+    assert labels.k_effective == pytest.approx(0.0, abs=1e-4)
+    assert labels.hindsight_speed == pytest.approx(release_speed(d, h, 0.05, 0.0, angle), rel=1e-3)
+    short = throw_labels(v, release, angle, 0.05, touchdown - [0, 0.15, 0], target)
+    assert short.range_error < -0.05 and short.k_bar > 0.0 and short.hindsight_speed > v
+
+
+def test_the_hindsight_speed_lands_a_replayed_throw_in_the_target():
+    landed = 0
+    for seed in (101, 102, 103):
+        sim, grasp = grasped_scene(seed)
+        compartment = 5
+        target = sim.compartment_target(compartment)
+        snapshot = sim.snapshot()
+        first = sim.throw(target, 0.95 * ideal_speed(sim, target), compartment)  # short: drag
+        labels = throw_labels(first.executed_speed, first.release_position, np.deg2rad(45.0),
+                              grasp.mass, first.touchdown.position, target)
+        assert labels.range_error < -0.02, (seed, labels.range_error)
+        assert labels.hindsight_speed > first.executed_speed
+        sim.restore(snapshot)
+        again = sim.throw(target, float(labels.hindsight_speed), compartment)
+        landed += int(again.truth["rest_compartment"] == compartment)
+        replayed = throw_labels(again.executed_speed, again.release_position, np.deg2rad(45.0),
+                                grasp.mass, again.touchdown.position, target)
+        assert abs(replayed.range_error) < 0.03, (seed, replayed.range_error)
+    assert landed >= 2
+
+
+def test_a_restored_snapshot_replays_the_same_throw():
+    sim, grasp = grasped_scene(104)
+    target = sim.compartment_target(2)
+    snapshot = sim.snapshot()
+    one = sim.throw(target, ideal_speed(sim, target), 2)
+    sim.restore(snapshot)
+    two = sim.throw(target, ideal_speed(sim, target), 2)
+    np.testing.assert_array_equal(one.truth["rest_position"], two.truth["rest_position"])
+    np.testing.assert_array_equal(one.touchdown.position, two.touchdown.position)
+
+
+def test_heuristic_references_and_speed_noise(seen_objects):
+    geometry = {"distance": 0.55, "height": -0.55, "elevation": np.deg2rad(45.0)}
+    obs = {"mass": np.array([0.17]), "sim.calibrated_k": calibrated_k(seen_objects["steel_block"])}
+    ideal = HeuristicPolicy(seed=0).choose_throw(obs, None, geometry)
+    true_k = HeuristicPolicy(seed=0, throw_reference="true_k").choose_throw(obs, None, geometry)
+    assert ideal.compensation_speed == 0.0 and true_k.reference_speed > ideal.reference_speed + 0.05
+    noisy = HeuristicPolicy(seed=0, speed_noise=0.4)
+    decisions = [noisy.choose_throw(obs, None, geometry) for _ in range(200)]
+    v_c = np.array([d.compensation_speed for d in decisions])
+    assert v_c.min() >= -0.4 and v_c.max() <= 0.4 and v_c.min() < -0.3 and v_c.max() > 0.3
+    assert all(math.isclose(d.speed, d.reference_speed + d.compensation_speed) for d in decisions)
+    with pytest.raises(ValueError, match="true_k needs the simulator"):
+        HeuristicPolicy(throw_reference="true_k").choose_throw({"mass": [0.1]}, None, geometry)
+
+
+def test_calibrated_k_is_close_to_the_objects_linear_drag(seen_objects):
+    for obj in seen_objects.values():
+        k = calibrated_k(obj)
+        assert obj.aero.k_linear < k < obj.aero.k_linear + 3 * obj.aero.k_quadratic, obj.name
+    assert calibrated_k(seen_objects["foam_ball"], SceneConfig(drag={"enabled": False})) == 0.0
+
+
+@pytest.mark.parametrize("flag, words", [
+    ("--policy.speed_noise=2", ["policy.speed_noise", "[0, 1]", "got 2.0"]),
+    ("--policy.speed_noise=-0.1", ["policy.speed_noise", "[0, 1]"]),
+    ("--policy.throw_reference=drag", ["policy.throw_reference", "'ideal', 'ltr', 'true_k'", "'drag'"]),
+    ("--policy.throw_reference=ltr", ["policy.are_net_path", "ltr needs an ARE-Net checkpoint"]),
+])
+def test_bad_throw_flags_give_one_line_naming_the_flag(tmp_path, flag, words):
+    for command, extra in (("cgtl-record", [f"--dataset.root={tmp_path / 'd'}"]),
+                           ("cgtl-eval", [f"--output_dir={tmp_path / 'e'}"])):
+        out = run_cli(command, "--policy.type=heuristic", flag, *extra)
+        assert_one_line_error(out, command, *words)
+
+
+def test_a_missing_are_net_checkpoint_names_the_flag(tmp_path):
+    out = run_cli("cgtl-eval", "--policy.type=heuristic", "--policy.throw_reference=ltr",
+                  f"--policy.are_net_path={tmp_path / 'nothing'}", f"--output_dir={tmp_path / 'e'}")
+    assert_one_line_error(out, "cgtl-eval", "policy.are_net_path", "config.json")

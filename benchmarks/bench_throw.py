@@ -30,6 +30,15 @@ from cgtl_lr.evaluation.throw_bench import ThrowBenchConfig, run_throw_bench
 def provenance(path: Path) -> str:
     """What a checkpoint is and how it was made (its train_info.json, when it has one)."""
     info_file = path / "train_info.json"
+    run_config = path.parent.parent / "train_config.json"  # a cgtl-train run: <run>/checkpoints/last
+    if not info_file.is_file() and run_config.is_file():
+        cfg = json.loads(run_config.read_text())
+        log = path.parent.parent / "train_log.csv"
+        rows = [r.split(",") for r in log.read_text().splitlines()[1:]] if log.is_file() else []
+        steps = max((int(r[1]) for r in rows if r[0] == "offline"), default="?")
+        return (f"{path}\n      made by: cgtl-train --config policies/cgtl.yaml (run config {run_config}: "
+                f"dataset {cfg.get('dataset', {}).get('root')}, ARE-Net {cfg.get('policy', {}).get('are_net_path')}, "
+                f"{steps} offline updates logged; the checkpoint is saved every 100)")
     if not info_file.is_file():
         return f"{path} (no train_info.json)"
     info = json.loads(info_file.read_text())

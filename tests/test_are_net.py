@@ -25,7 +25,7 @@ def test_arc_map_has_the_input_resolution_and_bounded_k(net):
     arc = net.arc_map(color, depth, torch.tensor([0.02, 0.15]))
     assert arc.shape == (2, 1, 224, 224)
     assert float(arc.min()) >= 0 and float(arc.max()) <= net.config.k_max
-    assert net.image_features(color, depth).shape == (2, 1024, 7, 7)  # k_u: 7 x 7
+    assert net.image_features(color, depth).shape == (2, 1024, 4, 4)  # k_u: 4 x 4 at the default 112 px
 
 
 def test_mass_changes_the_prediction(net):

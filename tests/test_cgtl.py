@@ -140,9 +140,10 @@ def test_replay_rewards_are_the_methods_reward_config():
 
 
 def test_compensation_index_maps_recorded_speeds_to_bins():
-    cfg = METHOD_CONFIGS["cgtl"](**SMALL)  # 13 bins over +-0.3 m/s, 0.05 apart
-    assert compensation_index(cfg, 1.10, 1.00) == 8  # v_c = +0.10
-    assert compensation_index(cfg, 1.00, 1.00) == 6
+    cfg = METHOD_CONFIGS["cgtl"](**SMALL)  # 21 bins over +-0.5 m/s, 0.05 apart
+    assert compensation_index(cfg, 1.10, 1.00) == 12  # v_c = +0.10
+    assert compensation_index(cfg, 1.00, 1.00) == 10
+    assert compensation_index(cfg, 1.50, 1.00) == 20 and compensation_index(cfg, 0.50, 1.00) == 0
     assert compensation_index(cfg, 2.00, 1.00) == -1  # outside the bins: not a transition
     none = METHOD_CONFIGS["cgtl_1"](**SMALL)  # absolute speeds 0.6 ... 2.4
     assert compensation_index(none, 0.6, 123.0) == 0
@@ -157,7 +158,7 @@ def test_q_map_shapes_at_the_paper_resolution():
         q_t = policy.throw_q(color, depth, target, torch.tensor([0.05, 0.1]))
     assert q_g.shape == (2, 18, 224, 224)
     assert g_u.shape[-2:] == (7, 7) and g_p.shape == (2, 1, 7, 7)
-    assert q_t.shape == (2, 13, 224, 224)
+    assert q_t.shape == (2, 21, 224, 224)
 
 
 def test_method_switches_build_the_right_networks():

@@ -12,7 +12,7 @@ from cgtl_lr.physics import release_speed
 from cgtl_lr.policies.scripted import HeuristicPolicy
 from cgtl_lr.rollout.hindsight import throw_labels
 from cgtl_lr.sim.calibration import calibrated_k
-from cgtl_lr.sim.config import SceneConfig
+from cgtl_lr.sim.config import DragConfig, SceneConfig
 from cgtl_lr.sim.simulator import GraspThrowSimulator
 
 from cli import assert_one_line_error, run_cli
@@ -135,7 +135,7 @@ def test_calibrated_k_is_close_to_the_objects_linear_drag(seen_objects):
     for obj in seen_objects.values():
         k = calibrated_k(obj)
         assert obj.aero.k_linear < k < obj.aero.k_linear + 3 * obj.aero.k_quadratic, obj.name
-    assert calibrated_k(seen_objects["foam_ball"], SceneConfig(drag={"enabled": False})) == 0.0
+    assert calibrated_k(seen_objects["foam_ball"], SceneConfig(drag=DragConfig(enabled=False))) == 0.0
 
 
 @pytest.mark.parametrize("flag, words", [
@@ -155,3 +155,72 @@ def test_a_missing_are_net_checkpoint_names_the_flag(tmp_path):
     out = run_cli("cgtl-eval", "--policy.type=heuristic", "--policy.throw_reference=ltr",
                   f"--policy.are_net_path={tmp_path / 'nothing'}", f"--output_dir={tmp_path / 'e'}")
     assert_one_line_error(out, "cgtl-eval", "policy.are_net_path", "config.json")
+
+
+def hand_made_throw(speed: float, touchdown, lateral: float = 0.0):
+    """A throw from (0, 0, 0) at 45 degrees toward +y, target 0.69928 m away, 0.5 m below."""
+    from cgtl_lr.rollout.attempt import Attempt, GraspDecision, GraspOutcome, ThrowDecision, ThrowOutcome
+
+    nan3 = np.full(3, np.nan)
+    target = np.array([0.0, 0.69928, -0.5])
+    outcome = ThrowOutcome(speed, False, True, np.zeros(2), nan3, False, 0.1, -1, np.zeros(3), 0.69928,
+                           -0.5, np.pi / 2, np.zeros((64, 6)), touchdown_detected=True,
+                           touchdown_position=np.array([-lateral, touchdown, -0.5]))
+    return Attempt(color=None, depth=None, target=target, target_compartment=0, release_angle=np.pi / 4,
+                   grasp=GraspDecision((10, 10), 0),
+                   grasp_outcome=GraspOutcome(True, 0.05, np.zeros(6), np.zeros(6), None, nan3, 0.0),
+                   throw=ThrowDecision(speed, speed), throw_outcome=outcome)
+
+
+def test_counterfactual_targets_on_a_hand_computed_throw():
+    """Drag-free (k-bar 0): thrown at 2.0 m/s it lands on the target (x = v cos a (v sin a +
+    sqrt(v^2 sin^2 a + 2 g 0.5)) / g = 0.69928 m, g = 9.81); at 2.1 m/s it would land at 0.74945 m, 5.02 cm
+    long, so r_t = exp(-0.05017 / 0.05) = 0.3666; with 3 cm of lateral error both fall."""
+    from cgtl_lr.datasets.rewards import RewardConfig
+    from cgtl_lr.learning.counterfactual import counterfactual_rewards
+
+    r = counterfactual_rewards(hand_made_throw(2.0, 0.69928), [2.0, 2.1], RewardConfig())
+    assert r == pytest.approx([1.0, 0.3666], abs=2e-3)
+    r = counterfactual_rewards(hand_made_throw(2.0, 0.69928, lateral=0.03), [2.0, 2.1], RewardConfig())
+    assert r == pytest.approx([np.exp(-0.6), np.exp(-np.hypot(0.05017, 0.03) / 0.05)], abs=2e-3)
+    # a throw whose touch-down was not seen teaches nothing
+    blind = hand_made_throw(2.0, np.nan)
+    assert counterfactual_rewards(blind, [2.0], RewardConfig()) is None
+
+
+def test_every_recorded_throw_supervises_every_compensation():
+    """The throw loss pulls all K channels at the grasp pixel toward their counterfactual targets."""
+    import torch
+
+    from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
+    from cgtl_lr.learning.replay import AgentBuffers
+    from cgtl_lr.policies.cgtl import METHOD_CONFIGS
+    from cgtl_lr.policies.cgtl.modeling_cgtl import POLICY_CLASSES
+
+    torch.manual_seed(0)
+    cfg = METHOD_CONFIGS["cgtl_minus"](encoder_resolution=64, are_encoder_resolution=64, fusion_channels=32)
+    policy = POLICY_CLASSES["cgtl_minus"](cfg)
+    k = cfg.compensation_bins
+    buffers = AgentBuffers(1, 224, 0, "cpu", throw_channels=k)
+    attempt = hand_made_throw(2.0, 0.69928)
+    rng = np.random.default_rng(0)
+    attempt.color = rng.integers(0, 255, (224, 224, 3), dtype=np.uint8)
+    attempt.depth = np.zeros((224, 224), np.float32)
+    attempt.grasp_outcome.mask = np.zeros((224, 224), np.uint8)
+    targets = np.linspace(0.0, 1.0, k).astype(np.float32)
+    buffers.add_attempt(attempt, cfg.reward, compensation=-1, counterfactual=targets)
+    assert len(buffers.throw) == 1 and int(buffers.throw.action[0, 2]) == k - 1  # the best channel
+    algo = DoubleDQN(policy, DoubleDQNConfig(cql_alpha=0.5))
+    batch = buffers.throw.batch(np.array([0]))
+    first = algo.throw_loss(batch)[0].item()
+    optimizer = torch.optim.Adam(policy.mtc.parameters(), lr=1e-3)
+    for _ in range(60):
+        loss, info = algo.throw_loss(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    assert info["throw_counterfactual_share"] == 1.0 and "throw_cql_gap" not in info
+    assert loss.item() < 0.2 * first
+    with torch.no_grad():
+        q = algo.throw_q(policy.mtc, batch["state"])[0, :, 10, 10].numpy()
+    assert np.corrcoef(q, targets)[0, 1] > 0.9  # ranked as the targets, not only the executed one

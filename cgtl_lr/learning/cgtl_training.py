@@ -33,6 +33,7 @@ from cgtl_lr.datasets import schema as S
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
 from cgtl_lr.learning.checkpoints import load_training_state, save_checkpoint, set_rng_state
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
+from cgtl_lr.learning.counterfactual import counterfactual_rewards
 from cgtl_lr.learning.replay import AgentBuffers
 from cgtl_lr.recorders.frames import frame_to_attempt
 from cgtl_lr.rollout.attempt import Attempt
@@ -115,13 +116,30 @@ def compensation_index(policy_cfg, speed: float, reference: float) -> int:
 
 
 @torch.no_grad()
-def method_compensation(policy, attempt: Attempt) -> int:
-    """The Q_t channel of a throw in this method's actions: the commanded speed minus the
-    method's own reference v_r for that throw (one rule for recorded and online attempts)."""
+def method_throw(policy, attempt: Attempt, counterfactual: bool = True) -> tuple[int, np.ndarray | None]:
+    """The Q_t channel of a throw in this method's actions (the commanded speed minus the
+    method's own reference v_r for that throw; -1 outside the bins) and, with `counterfactual`,
+    the reward each channel would have earned (one rule for recorded and online attempts)."""
     if not (attempt.thrown and policy.config.compensation):
-        return -1
+        return -1, None
     v_r = policy.reference_speed(attempt.throw_observation(), attempt.grasp, attempt.throw_geometry())
-    return compensation_index(policy.config, attempt.throw.speed, v_r)
+    channel = compensation_index(policy.config, attempt.throw.speed, v_r)
+    if not counterfactual:
+        return channel, None
+    values = np.asarray(policy.config.compensation_values())
+    speeds = values if policy.config.reference == "none" else v_r + values
+    return channel, counterfactual_rewards(attempt, speeds, policy.config.reward)
+
+
+def method_compensation(policy, attempt: Attempt) -> int:
+    """The Q_t channel of a throw in this method's actions (see `method_throw`)."""
+    return method_throw(policy, attempt, counterfactual=False)[0]
+
+
+def throw_channels(policy, cfg: CGTLTrainConfig) -> int:
+    """Q_t channels a throw transition carries targets for (0: the executed one only)."""
+    counterfactual = cfg.algorithm.counterfactual_throws and cfg.algorithm.gamma_throw == 0
+    return policy.config.compensation_bins if counterfactual and policy.config.compensation else 0
 
 
 def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device) -> AgentBuffers:
@@ -130,12 +148,14 @@ def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device) -> AgentBu
 
     attempts = load_attempts(root, FRAME_COLUMNS, videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
     n = len(attempts)
-    buffers = AgentBuffers(max(n, 1), attempts.images[S.COLOR].shape[1], cfg.seed, device)
+    channels = throw_channels(policy, cfg)
+    buffers = AgentBuffers(max(n, 1), attempts.images[S.COLOR].shape[1], cfg.seed, device, channels)
     rewards = policy.config.reward
     policy.eval()
     for r in range(n):
         attempt = frame_to_attempt(attempts.frame(r))
-        buffers.add_attempt(attempt, rewards, compensation=method_compensation(policy, attempt))
+        channel, counterfactual = method_throw(policy, attempt, channels > 0)
+        buffers.add_attempt(attempt, rewards, compensation=channel, counterfactual=counterfactual)
     logger.info("offline replay: %d attempts, %d grasp and %d throw transitions (%.1f MB)",
                 n, len(buffers.grasp), len(buffers.throw), buffers.store.nbytes / 1e6)
     return buffers
@@ -318,7 +338,8 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     root = cfg.dataset.resolved_root()
     print(f"offline data: {root}")
     offline = offline_buffers(root, policy, cfg, device)
-    online = AgentBuffers(cfg.max_replay_attempts, offline.store.color.shape[1], cfg.seed + 10, device)
+    online = AgentBuffers(cfg.max_replay_attempts, offline.store.color.shape[1], cfg.seed + 10, device,
+                          throw_channels(policy, cfg))
     for b in (offline.grasp, offline.throw, online.grasp, online.throw):
         _device_sample(b)
     progress = {"offline_steps": 0, "online_sessions": 0, "online_attempts": 0,
@@ -369,7 +390,8 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
                    disable=not cfg.progress, dynamic_ncols=True)
 
         def learn(attempt: Attempt) -> None:
-            online.add_attempt(attempt, rewards, compensation=method_compensation(policy, attempt),
+            channel, counterfactual = method_throw(policy, attempt, throw_channels(policy, cfg) > 0)
+            online.add_attempt(attempt, rewards, compensation=channel, counterfactual=counterfactual,
                                learn_grasp=policy_cfg.grasp_learning_online)
             progress["online_attempts"] += 1
             progress["grasps"] += attempt.valid and attempt.grasp_success

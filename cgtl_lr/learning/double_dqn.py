@@ -4,6 +4,10 @@ Grasp agent:  Q_g(s, a) with a = (pixel, rotation) over G-Net's 18 x 224 x 224 o
     y_g = r_g + gamma_g (1 - done) Q_g_target(s', argmax_a' Q_g_online(s', a'))
 Throw agent:  Q_t(s, a) with a = one of K compensation velocities, read at the grasp pixel.
     y_t = r_t (+ gamma_t (1 - done) ... as above; gamma_t = 0: each throw is one decision)
+    With gamma_t = 0 a recorded throw also carries the reward r_j every compensation j would
+    have earned (PE-AD with the throw's k-bar: cgtl_lr/learning/counterfactual.py), and all K
+    channels at the grasp pixel regress onto their r_j; the conservative term is then needed
+    only for throws without (one known channel).
 The online network picks the next action, the target network values it (van Hasselt et al.);
 targets are copied from the online networks every `target_update_period` updates. The loss is
 the MSE of Eq. 13 or a Huber loss; Adam at 1e-3 with exponential decay and clipping (III-D).
@@ -43,6 +47,9 @@ class DoubleDQNConfig(RLAlgorithmConfig):
     # the paper bootstraps over the bin session with 1).
     gamma_grasp: float = 0.0
     gamma_throw: float = 0.0
+    # With gamma_throw 0, every recorded throw supervises all compensations with the reward each
+    # would have earned (counterfactual targets); false: only the executed one (Double DQN's TD).
+    counterfactual_throws: bool = True
     loss: str = "huber"  # "huber" or "mse" (Eq. 13)
     # The grasp agent's loss: auto = bce for a G-Net with logits (fcn), else `loss`
     grasp_loss: str = "auto"
@@ -214,6 +221,26 @@ class DoubleDQN(RLAlgorithm):
                 y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_throw,
                                       q_over_channels(online, a).reshape(-1, k),
                                       q_over_channels(target, a).reshape(-1, k))
+        counterfactual = (batch.get("complementary_info") or {}).get("counterfactual_reward")
+        if counterfactual is not None and self.config.gamma_throw == 0:
+            # Every compensation has its target where the throw's k-bar gives one: supervise all
+            # K channels at the grasp pixel; rows without fall back to the executed channel.
+            known = torch.isfinite(counterfactual).all(dim=1)
+            q_all = q_over_channels(q_t, a)
+            y_all = torch.where(known[:, None], counterfactual.nan_to_num(0.0), y[:, None])
+            weight = torch.where(known[:, None], torch.ones_like(q_all),
+                                 F.one_hot(a[:, 2], q_all.shape[1]).to(q_all.dtype))
+            per_channel = (F.mse_loss(q_all, y_all, reduction="none") if self.config.loss == "mse" else
+                           F.huber_loss(q_all, y_all, reduction="none", delta=self.config.huber_delta))
+            loss = (per_channel * weight).sum() / weight.sum()
+            info = {"throw_loss": loss.item(), "throw_q": q_sa.detach().mean().item(),
+                    "throw_counterfactual_share": known.float().mean().item()}
+            unknown = ~known
+            if self.config.cql_alpha > 0 and bool(unknown.any()):  # only where one channel is known
+                gap = conservative_gap(q_all[unknown], q_sa[unknown]) * unknown.float().mean()
+                loss = loss + self.config.cql_alpha * gap
+                info["throw_cql_gap"] = gap.item()
+            return loss, info
         loss = td_loss(q_sa, y, self.config)
         info = {"throw_loss": loss.item(), "throw_q": q_sa.detach().mean().item()}
         if self.config.cql_alpha > 0:  # over the K compensations at the grasp pixel

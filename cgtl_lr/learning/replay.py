@@ -65,16 +65,20 @@ class TransitionBuffer:
     An action is (u, v, channel): the pixel in the attempt record's (column, row) order and
     the Q-map channel. Grasp transitions: channel = the rotation, next state = the next attempt
     of the same bin session. Throw transitions: channel = the compensation bin at the grasp
-    pixel, done = True (one decision per throw, gamma_throw = 0 by default).
+    pixel, done = True (one decision per throw, gamma_throw = 0 by default). With `channels`, a
+    throw transition also carries the reward each channel would have earned (counterfactual
+    targets, cgtl_lr.learning.counterfactual; NaN where a throw has none), in the batch's
+    complementary_info["counterfactual_reward"] (B, channels).
     """
 
-    def __init__(self, store: AttemptStore, capacity: int, seed: int = 0):
+    def __init__(self, store: AttemptStore, capacity: int, seed: int = 0, channels: int = 0):
         self.store = store
         self.state = np.zeros(capacity, np.int64)
         self.next_state = np.full(capacity, -1, np.int64)
         self.action = np.zeros((capacity, 3), np.int64)
         self.reward = np.zeros(capacity, np.float32)
         self.done = np.zeros(capacity, np.bool_)
+        self.counterfactual = np.full((capacity, channels), np.nan, np.float32) if channels else None
         self.size = 0
         self.capacity = capacity
         self.rng = np.random.default_rng(seed)
@@ -82,13 +86,16 @@ class TransitionBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, state: int, action, reward: float, next_state: int, done: bool) -> None:
+    def add(self, state: int, action, reward: float, next_state: int, done: bool,
+            counterfactual: np.ndarray | None = None) -> None:
         if self.size >= self.capacity:
             raise OverflowError(f"replay capacity: {self.capacity} transitions are full")
         i = self.size
         self.state[i], self.next_state[i] = state, next_state
         self.action[i] = action
         self.reward[i], self.done[i] = reward, done
+        if self.counterfactual is not None:
+            self.counterfactual[i] = np.nan if counterfactual is None else counterfactual
         self.size += 1
 
     def set_next_state(self, row: int, next_state: int) -> None:
@@ -105,7 +112,7 @@ class TransitionBuffer:
         state = self.store.tensors(self.state[rows], device)
         has_next = self.next_state[rows] >= 0
         next_rows = np.where(has_next, self.next_state[rows], self.state[rows])
-        return {
+        batch = {
             "state": state,
             "action": torch.from_numpy(self.action[rows]).to(device),
             "reward": torch.from_numpy(self.reward[rows]).to(device),
@@ -114,6 +121,10 @@ class TransitionBuffer:
             "done": torch.from_numpy((self.done[rows] | ~has_next).astype(np.float32)).to(device),
             "truncated": torch.zeros(len(rows), device=device),
         }
+        if self.counterfactual is not None:
+            batch["complementary_info"] = {
+                "counterfactual_reward": torch.from_numpy(self.counterfactual[rows]).to(device)}
+        return batch
 
     def get_state(self) -> dict:
         return {"rng": self.rng.bit_generator.state}
@@ -137,17 +148,19 @@ def q_over_channels(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
 class AgentBuffers:
     """An attempt store with its grasp and throw transitions (one per data source)."""
 
-    def __init__(self, capacity: int, size: int, seed: int, device):
+    def __init__(self, capacity: int, size: int, seed: int, device, throw_channels: int = 0):
         self.store = AttemptStore(capacity, size)
         self.grasp = TransitionBuffer(self.store, capacity, seed)
-        self.throw = TransitionBuffer(self.store, capacity, seed + 1)
+        self.throw = TransitionBuffer(self.store, capacity, seed + 1, channels=throw_channels)
         self.grasp.device = self.throw.device = device
         self.last_grasp_row: int | None = None  # the session's previous grasp transition
 
     def add_attempt(self, attempt: Attempt, rewards: RewardConfig, *, compensation: int = -1,
-                    learn_grasp: bool = True) -> None:
+                    learn_grasp: bool = True, counterfactual: np.ndarray | None = None) -> None:
         """One attempt as transitions with the method's rewards (Eqs. 14-15); `compensation`
-        is the throw's Q_t channel (-1: the throw is not one of this method's actions)."""
+        is the throw's Q_t channel (-1: the throw is not one of this method's actions), and
+        `counterfactual` the reward of every channel (a throw outside the channels still
+        teaches them all)."""
         if not attempt.valid:
             self.last_grasp_row = None
             return
@@ -162,16 +175,19 @@ class AgentBuffers:
             self.grasp.add(i, (u, v, a.grasp.rotation), grasp_reward(a.grasp_success, r_t, rewards), -1, a.done)
             if not a.done:
                 self.last_grasp_row = self.grasp.size - 1
-        if a.thrown and compensation >= 0:
-            self.throw.add(i, (u, v, compensation), r_t, -1, True)
+        if a.thrown and (compensation >= 0 or counterfactual is not None):
+            channel = compensation if compensation >= 0 else int(np.argmax(counterfactual))
+            self.throw.add(i, (u, v, channel), r_t if compensation >= 0 else float(counterfactual[channel]),
+                           -1, True, counterfactual)
 
     def state(self) -> dict:
         """Everything that restores these buffers' contents exactly."""
         s, g, t = self.store, self.grasp, self.throw
         rows = ("state", "next_state", "action", "reward", "done")
+        throw_rows = rows + (("counterfactual",) if t.counterfactual is not None else ())
         return {"store": {k: getattr(s, k)[:s.size].copy() for k in ("color", "depth", "target", "mass", "mask")},
                 "grasp": {k: getattr(g, k)[:g.size].copy() for k in rows},
-                "throw": {k: getattr(t, k)[:t.size].copy() for k in rows},
+                "throw": {k: getattr(t, k)[:t.size].copy() for k in throw_rows},
                 "last_grasp_row": self.last_grasp_row}
 
     def load_state(self, saved: dict) -> None:

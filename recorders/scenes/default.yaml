@@ -8,7 +8,8 @@ box: {center: [0.0, 0.70], floor_z: -0.30, yaw_deg: 0.0, rows: 2, columns: 4,
       compartment_size: 0.11, wall_height: 0.07, wall_thickness: 0.008}
 box_offset: [0.0, 0.0]
 camera: {heightmap_size: 224, heightmap_camera_height: 0.6, landing_size: 224,
-         landing_camera_height: 1.1, landing_fovy_deg: 30.0, depth_noise_std: 0.0}
+         landing_camera_height: 1.1, landing_fovy_deg: 30.0, depth_noise_std: 0.0,
+         burst_rate: 500.0, burst_duration: 0.6, burst_size: 160}
 sensor: {force_noise_std: 0.004, torque_noise_std: 0.0002, force_bias: [0.35, -0.2, 1.1],
          torque_bias: [0.01, -0.015, 0.004], samples: 15}
 gripper: {grip_force: 30.0, command_latency: 0.03, open_width: 0.085}

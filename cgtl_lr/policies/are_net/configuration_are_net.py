@@ -21,8 +21,11 @@ class AreNetConfig(SingleStepAdamPolicy, PreTrainedConfig):
     backbone: str = "resnet18"  # the paper uses resnet50; resnet18 is the CPU default
     pretrained_backbone_weights: str | None = None  # a local torchvision state-dict file
     image_size: int = 224
-    encoder_resolution: int = 224  # heightmaps are resized to this for the encoders (CPU: 112)
+    # Heightmaps are resized to this for the encoders: 112 costs a quarter of 224's decision time
+    # (benchmarks/bench_policy.py) and met the throw goals (benchmarks/bench_throw.py, README)
+    encoder_resolution: int = 112
     fusion_channels: int = 256
+    mass_shortcut: bool = True  # the mass also enters the ARC-map's logits directly (ours)
     mass_scale: float = 0.1  # kg: the mass enters the network as m / mass_scale
     depth_scale: float = 0.1  # m: heights enter as h / depth_scale
     # N s/m: the ARC-map is k_max * sigmoid(logits), so 0 <= k <= k_max; labels above it are left out

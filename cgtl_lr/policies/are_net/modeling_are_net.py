@@ -56,6 +56,14 @@ class AreNetPolicy(PreTrainedPolicy):
             nn.Conv2d(self.encoder.out_channels + 1, c, kernel_size=1), nn.ReLU(inplace=True),
             nn.Conv2d(c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
         self.decoder = upsampling_decoder(c, 1)
+        # The mass also reaches the output directly (a learned function of m added to every
+        # pixel's logit, zero at the start): a network from random weights otherwise takes
+        # thousands of updates to let the tiled mass channel shape the ARC-map.
+        self.mass_head = (nn.Sequential(nn.Linear(1, 16), nn.ReLU(inplace=True), nn.Linear(16, 1))
+                          if config.mass_shortcut else None)
+        if self.mass_head is not None:
+            nn.init.zeros_(self.mass_head[-1].weight)
+            nn.init.zeros_(self.mass_head[-1].bias)
 
     # ------------------------------------------------------------------ network
     @torch.no_grad()
@@ -79,6 +87,8 @@ class AreNetPolicy(PreTrainedPolicy):
         k_m = (mass.reshape(-1, 1, 1, 1) / self.config.mass_scale).expand(-1, 1, *k_u.shape[-2:])
         fused = self.fusion(torch.cat([k_u, k_m], dim=1))
         logits = self.decoder(fused)
+        if self.mass_head is not None:
+            logits = logits + self.mass_head(mass.reshape(-1, 1) / self.config.mass_scale).view(-1, 1, 1, 1)
         if logits.shape[-2:] != tuple(size):
             logits = F.interpolate(logits, size=tuple(size), mode="bilinear", align_corners=False)
         return self.config.k_max * torch.sigmoid(logits)

@@ -48,8 +48,10 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # --- the throw agent ------------------------------------------------------------------
     reference: str = "ltr"  # v_r from: ltr (ARE-Net + PE-AD) | ipe (ideal projectile) | none
     compensation: bool = True  # MTC-Net adds v_c (False: ||v|| = v_r)
-    compensation_bins: int = 13  # discrete v_c values Q_t scores, evenly spaced (0.05 m/s apart)
-    compensation_range: float = 0.3  # m/s: v_c in [-range, +range]
+    # Discrete v_c values Q_t scores, evenly spaced (0.05 m/s apart) over [-range, +range] m/s:
+    # the hindsight speeds of the recorded throws lie within +-0.5 m/s of the ideal projectile's.
+    compensation_bins: int = 21
+    compensation_range: float = 0.5
     speed_range: tuple[float, float] = (0.6, 2.4)  # m/s: the bins with reference none (v = v_c)
     mtc_uses_mass: bool = True
     mtc_uses_grasp_affordance: bool = True  # Q_g into MTC-Net
@@ -64,7 +66,7 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     grasp_learning_online: bool = True  # False: RPGT's grasping, trained from heuristic data only
     are_net_path: str | None = None  # an ARE-Net checkpoint (trained first when missing)
     are_backbone: str = "resnet18"  # the ARE-Net inside this policy (copied from its checkpoint)
-    are_encoder_resolution: int = 224
+    are_encoder_resolution: int = 112  # = AreNetConfig's default (the checkpoint's must match)
     min_grasp_height: float = 0.003  # m: the grasp agent only picks pixels above the bin floor
     no_repeat: bool = True  # never retry a grasp that just failed in an unchanged scene
     grasp_smoothing_px: float = 2.0  # sigma of the Gaussian Q_g is smoothed with before the argmax

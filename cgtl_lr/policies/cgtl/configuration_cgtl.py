@@ -17,7 +17,7 @@ from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.rewards import RewardConfig
 from cgtl_lr.policies.config_common import SingleStepAdamPolicy
-from cgtl_lr.sim.config import GraspConfig
+from cgtl_lr.sim.config import BinConfig, GraspConfig
 
 REFERENCES = ("ltr", "ipe", "none")
 
@@ -37,6 +37,7 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     grasp_resolution: int = 112  # fcn: pixels across the bin it computes at (2.5 mm a pixel)
     grasp_width: int = 32  # fcn: channels of its quarter-resolution layers
     grasp_use_color: bool = False  # fcn: colour joins depth as input
+    bin_wall_height: float = BinConfig.wall_height  # fcn: the walls beyond the heightmap [m]
     encoder_resolution: int = 224  # heightmaps are resized to this for the encoders (224: G_u is 7 x 7)
     image_size: int = 224  # heightmap size; Q_g and Q_t come out at this resolution
     rotations: int = GraspConfig.rotations  # channels of Q_g: the cell's grasp angles
@@ -69,6 +70,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     are_encoder_resolution: int = 112  # = AreNetConfig's default (the checkpoint's must match)
     min_grasp_height: float = 0.003  # m: the grasp agent only picks pixels above the bin floor
     no_repeat: bool = True  # never retry a grasp that just failed in an unchanged scene
+    # The grasps the agent ranks: clear (rotations whose open fingers reach down clear of
+    # neighbours and walls, a collision check on the heightmap) or all (every content pixel)
+    grasp_candidates: str = "clear"
     grasp_smoothing_px: float = 2.0  # sigma of the Gaussian Q_g is smoothed with before the argmax
     optimizer_lr: float = 1e-3
     lr_decay: float = 0.9995  # per update
@@ -86,6 +90,8 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
         if self.reference == "none" and not self.compensation:
             raise ValueError("compensation: a method without a throw reference needs MTC-Net "
                              "(compensation: true) to choose the speed")
+        if self.grasp_candidates not in ("clear", "all"):
+            raise ValueError(f"grasp_candidates: expected 'clear' or 'all', got {self.grasp_candidates!r}")
         if self.compensation_bins < 2:
             raise ValueError(f"compensation_bins: expected >= 2, got {self.compensation_bins}")
         if not self.input_features:

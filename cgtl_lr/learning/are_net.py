@@ -56,12 +56,15 @@ def label_point(attempts: Attempts) -> np.ndarray:
 
 
 def throw_geometry(attempts: Attempts) -> ThrowGeometry:
+    """The distance is along the throw (release point toward the target), as the labels'."""
     release = attempts.column(S.RELEASE_POSITION).astype(float).reshape(-1, 3)
     landing = label_point(attempts)
+    to_target = attempts.column(S.TARGET).astype(float).reshape(-1, 3)[:, :2] - release[:, :2]
+    along = to_target / np.linalg.norm(to_target, axis=1, keepdims=True)
     return ThrowGeometry(
         speed=attempts.column(S.EXECUTED_SPEED).astype(float).reshape(-1),
         angle=attempts.column(S.RELEASE_ANGLE).astype(float).reshape(-1),
-        distance=np.linalg.norm(landing[:, :2] - release[:, :2], axis=1),
+        distance=np.sum((landing[:, :2] - release[:, :2]) * along, axis=1),
         height=landing[:, 2] - release[:, 2],
         mass=attempts.column(S.MASS).astype(float).reshape(-1))
 

@@ -21,8 +21,8 @@ class AreNetConfig(SingleStepAdamPolicy, PreTrainedConfig):
     backbone: str = "resnet18"  # the paper uses resnet50; resnet18 is the CPU default
     pretrained_backbone_weights: str | None = None  # a local torchvision state-dict file
     image_size: int = 224
-    # Heightmaps are resized to this for the encoders: 112 costs a quarter of 224's decision time
-    # (benchmarks/bench_policy.py) and met the throw goals (benchmarks/bench_throw.py, README)
+    # Heightmaps are resized to this for the encoders: 112 px is a quarter of 224's encoder
+    # pixels, for the < 50 ms decision target (benchmarks/bench_policy.py; README, ARE-Net)
     encoder_resolution: int = 112
     fusion_channels: int = 256
     mass_shortcut: bool = True  # the mass also enters the ARC-map's logits directly (ours)

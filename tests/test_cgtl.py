@@ -59,7 +59,8 @@ def one_transition_batch(reward: float) -> dict:
 
 
 def test_grasp_loss_uses_the_target_network_for_values():
-    policy = small_policy("g_ipe")
+    """With gamma > 0 (the paper's G-Net and Huber targets), y bootstraps from the target net."""
+    policy = small_policy("g_ipe", backbone="resnet18")
     algo = DoubleDQN(policy, DoubleDQNConfig(gamma_grasp=1.0, batch_size=2))
     batch = one_transition_batch(reward=0.0)
     with torch.no_grad():
@@ -150,15 +151,19 @@ def test_compensation_index_maps_recorded_speeds_to_bins():
 
 
 # ----------------------------------------------------------------------------- networks
-def test_q_map_shapes_at_the_paper_resolution():
-    policy = small_policy("cgtl", encoder_resolution=224, are_encoder_resolution=224)
+@pytest.mark.parametrize("backbone", ["fcn", "resnet18"])
+def test_q_map_shapes_at_the_paper_resolution(backbone):
+    policy = small_policy("cgtl", backbone=backbone, encoder_resolution=224, are_encoder_resolution=224)
     color, depth, target = torch.rand(2, 3, 224, 224), torch.rand(2, 1, 224, 224) * 0.05, torch.rand(2, 2)
     with torch.no_grad():
         q_g, g_u, g_p = policy.gnet(color, depth, target)
         q_t = policy.throw_q(color, depth, target, torch.tensor([0.05, 0.1]))
     assert q_g.shape == (2, 18, 224, 224)
-    assert g_u.shape[-2:] == (7, 7) and g_p.shape == (2, 1, 7, 7)
-    assert q_t.shape == (2, 21, 224, 224)
+    if backbone == "fcn":  # the CPU G-Net: bottleneck features at a quarter of 112 px, no G_p
+        assert g_u.shape == (2, policy.gnet.feature_channels, 28, 28) and g_p is None
+    else:  # the paper's: a 7 x 7 map and the position encoder's G_p
+        assert g_u.shape[-2:] == (7, 7) and g_p.shape == (2, 1, 7, 7)
+    assert q_t.shape == (2, policy.config.compensation_bins, 224, 224)
 
 
 def test_method_switches_build_the_right_networks():

@@ -25,12 +25,15 @@ class FailureMemory:
     """Grasps that failed in the scene as it still is: a greedy policy must not try them again.
 
     A grasp failed when no throw followed it. It stays forbidden (with its neighbours: `radius`
-    pixels, one rotation step either way) while the heightmap around it is unchanged; when the
-    failed grasp (or a later one) moved something there, it may be tried again.
+    pixels, one rotation step either way) while the heightmap around it is about the same; when
+    something there moved for real (more than `changed_share` of the window by more than
+    `changed_height`), it may be tried again. A failed grasp often nudges its object by a few
+    millimetres: that alone does not make the same grasp worth another try (measured: with a
+    2 mm / 2 % rule the trained G-IPE grasped 60.7 % on the seen split, with 5 mm / 15 % 64.7 %).
     """
 
-    def __init__(self, radius: int = 4, window: int = 24, changed_height: float = 0.002,
-                 changed_share: float = 0.02):
+    def __init__(self, radius: int = 4, window: int = 24, changed_height: float = 0.005,
+                 changed_share: float = 0.15):
         self.radius, self.window = radius, window
         self.changed_height, self.changed_share = changed_height, changed_share
         self.failed: list[tuple[GraspDecision, np.ndarray]] = []

@@ -137,3 +137,48 @@ def test_a_failed_grasp_is_not_tried_again_in_an_unchanged_scene():
     greedy.config.no_repeat = False
     greedy.reset(0)
     assert greedy.choose_grasp(observation(depth)) == greedy.choose_grasp(observation(depth)) == first
+
+
+@pytest.mark.slow
+def test_a_short_training_run_grasps_better_than_random_object_pixels(tmp_path):
+    """A few minutes of offline learning on an exploring recording: in fresh bins the greedy
+    grasp lifts an object more often than a random pixel of an object with a random rotation,
+    and the unmasked argmax of Q_g lies on an object far more often than a random pixel."""
+    from cgtl_lr.learning.are_net import DatasetRef
+    from cgtl_lr.learning.cgtl_training import CGTLTrainConfig, OnlineConfig, train_cgtl
+    from cgtl_lr.policies.factory import PolicyChoice, load_trained_policy
+    from cgtl_lr.recorders.config import DatasetRecordConfig, EpisodeConfig, RecordConfig
+    from cgtl_lr.recorders.recorder import record
+    from cgtl_lr.sim.config import SceneConfig
+    from cgtl_lr.sim.env import GraspThrowEnv
+
+    root = tmp_path / "explore"
+    record(RecordConfig(dataset=DatasetRecordConfig(repo_id="local/explore", root=str(root), num_episodes=4),
+                        episode=EpisodeConfig(max_attempts=10), scene=SceneConfig(num_objects=6),
+                        policy=PolicyChoice(explore_random=0.25, explore_rotation=0.3), seed=2, progress=False))
+    cfg = CGTLTrainConfig(dataset=DatasetRef("local/explore", str(root)), output_dir=str(tmp_path / "g"),
+                          offline_steps=150, online=OnlineConfig(attempts=0), checkpoint_every=1000,
+                          log_every=50, progress=False)
+    train_cgtl(cfg, METHOD_CONFIGS["g_ipe"]())
+    policy = load_trained_policy(tmp_path / "g" / "checkpoints" / "last")
+    sim = GraspThrowEnv(SceneConfig(num_objects=6), max_attempts=5)
+    rng = np.random.default_rng(0)
+    greedy, random_pixel, on_object, share = [], [], [], []
+    for seed in range(12):
+        obs, _ = sim.reset(seed=500 + seed)
+        seg = sim.unwrapped.sim.observe(with_segmentation=True).segmentation.copy()
+        share.append(float((seg >= 0).mean()))
+        q = policy.grasp_map(obs)
+        _, rest = divmod(int(torch.argmax(q)), q.shape[1] * q.shape[2])
+        v, u = divmod(rest, q.shape[2])
+        on_object.append(bool(seg[v, u] >= 0))
+        policy.reset(seed)
+        g = policy.choose_grasp(obs)
+        greedy.append(sim.unwrapped.sim.grasp(g.pixel, g.rotation).success)
+        sim.reset(seed=500 + seed)  # the same bin again
+        vs, us = np.nonzero(seg >= 0)
+        i = int(rng.integers(len(vs)))
+        random_pixel.append(sim.unwrapped.sim.grasp((int(us[i]), int(vs[i])), int(rng.integers(18))).success)
+    sim.close()
+    assert np.mean(greedy) >= np.mean(random_pixel) + 0.2, (greedy, random_pixel)
+    assert np.mean(on_object) >= 0.5 > 2 * np.mean(share), (on_object, np.mean(share))

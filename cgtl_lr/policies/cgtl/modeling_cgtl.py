@@ -140,6 +140,11 @@ class CGTLPolicy(PreTrainedPolicy):
         """Pixels the grasp agent may choose: the bin's contents, not its empty floor."""
         return depth > self.config.min_grasp_height
 
+    @torch.inference_mode()
+    def grasp_map(self, observation: dict) -> Tensor:
+        """Q_g (R, H, W) of an observation as the agent ranks it (smoothed, not yet masked)."""
+        return self.smoothed(self._observe(observation)["q_g"][0])
+
     def smoothed(self, q_g: Tensor) -> Tensor:
         """Q_g (R, H, W) averaged over `grasp_smoothing_px` (a Gaussian's sigma): the argmax of
         a few hundred thousand noisy estimates picks an outlier; of a smoothed map, a plateau."""

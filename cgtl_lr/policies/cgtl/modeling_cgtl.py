@@ -155,21 +155,23 @@ class CGTLPolicy(PreTrainedPolicy):
 
         return TF.gaussian_blur(q_g[:, None], kernel_size=2 * int(math.ceil(2 * sigma)) + 1, sigma=sigma)[:, 0]
 
-    def _observe(self, observation: dict) -> dict:
+    def _observe(self, observation: dict, grasp: bool = True) -> dict:
         """Network outputs for one observation, computed once and shared by the grasp and the
-        throw decision of an attempt (both see the heightmaps taken before the grasp)."""
+        throw decision of an attempt (both see the heightmaps taken before the grasp). G-Net
+        runs only when asked (`grasp`): the throw reference needs ARE-Net's features alone."""
         key = (hash(np.ascontiguousarray(observation["color"]).tobytes()),
                hash(np.ascontiguousarray(observation["depth"], np.float32).tobytes()),
                tuple(np.asarray(observation["target"], float).round(6)))
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1]
-        device = next(self.parameters()).device
-        color, depth, target, _ = _to_tensors(observation, device)
-        q_g, g_u, g_p = self.gnet(color, depth, target)
-        out = {"color": color, "depth": depth, "target": target, "q_g": q_g, "g_u": g_u, "g_p": g_p}
-        if self.are_net is not None:
-            out["k_u"] = self.are_net.image_features(color, depth)
-        self._cache = (key, out)
+        if self._cache is None or self._cache[0] != key:
+            device = next(self.parameters()).device
+            color, depth, target, _ = _to_tensors(observation, device)
+            out = {"color": color, "depth": depth, "target": target}
+            if self.are_net is not None:
+                out["k_u"] = self.are_net.image_features(color, depth)
+            self._cache = (key, out)
+        out = self._cache[1]
+        if grasp and "q_g" not in out:
+            out["q_g"], out["g_u"], out["g_p"] = self.gnet(out["color"], out["depth"], out["target"])
         return out
 
     def train(self, mode: bool = True):
@@ -237,7 +239,7 @@ class CGTLPolicy(PreTrainedPolicy):
         if self.config.reference == "ipe":
             return ideal
         mass = float(np.asarray(observation.get("mass", [0.0])).reshape(-1)[0])
-        out = self._observe(observation)
+        out = self._observe(observation, grasp=False)
         ref = self.ltr.reference(observation, mass, grasp.pixel, geometry, observation.get("grasp_mask"),
                                  features=out["k_u"])
         return ref.speed if np.isfinite(ref.speed) else ideal

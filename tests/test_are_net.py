@@ -58,6 +58,18 @@ def test_smooth_l1_is_eq8():
     assert float(large) == pytest.approx(0.01 * (0.05 - 0.005))
 
 
+def test_loss_per_mass_measures_the_error_in_k_over_m():
+    pred = torch.full((2, 1, 2, 2), 0.05)
+    mask = torch.ones_like(pred)
+    target = torch.tensor([0.052, 0.052])  # the same error in k for a light and a heavy object
+    scale = torch.tensor([0.1, 1.0])  # 10 g and 100 g at mass_scale 0.1 kg
+    light = masked_smooth_l1(pred[:1], target[:1], mask[:1], delta=0.01, scale=scale[:1])
+    heavy = masked_smooth_l1(pred[1:], target[1:], mask[1:], delta=0.01, scale=scale[1:])
+    assert float(heavy) == pytest.approx(0.5 * 0.002**2)
+    assert float(light) == pytest.approx(0.01 * (0.02 - 0.005))  # 0.02 in k / (m / 0.1 kg): linear
+    assert float(light) > 50 * float(heavy)
+
+
 def test_k_labels_explain_the_recorded_throws(tiny_dataset):
     attempts, labels, info = labelled_attempts(tiny_dataset[0], with_images=False)
     assert info["labelled"] == len(labels) >= 1

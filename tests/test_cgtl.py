@@ -71,6 +71,27 @@ def test_grasp_loss_uses_the_target_network_for_values():
     assert info["grasp_y"] == pytest.approx(7.0)  # r = 0, gamma = 1, Q_target(s', .) = 7
 
 
+def test_a_throw_update_leaves_the_frozen_networks_batch_norm_statistics_alone():
+    """MTC-Net learns on G-Net's and ARE-Net's features as a decision computes them: neither
+    network's running statistics move with a throw batch (they would in train mode)."""
+    policy = small_policy("cgtl")
+    algo = DoubleDQN(policy, DoubleDQNConfig(batch_size=1))
+    store = AttemptStore(1)
+    obs = observation()
+    store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+    buf = TransitionBuffer(store, 1)
+    buf.add(0, (100, 100, 2), 0.5, -1, True)
+    stats = lambda net: [m.running_mean.clone() for m in net.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    before_g, before_a = stats(policy.gnet), stats(policy.are_net)
+    assert before_g and before_a
+    policy.train()
+    assert policy.gnet.training and not policy.are_net.training
+    algo.update(iter([{"grasp": None, "throw": buf.batch(np.array([0]))}]))
+    assert policy.gnet.training  # back in the mode it was in
+    for before, after in ((before_g, stats(policy.gnet)), (before_a, stats(policy.are_net))):
+        assert all(torch.equal(b, a) for b, a in zip(before, after))
+
+
 def test_conservative_gap_is_logsumexp_over_allowed_actions_minus_the_data_action():
     q_all = torch.tensor([[0.0, 0.0, float("-inf")], [1.0, float("-inf"), float("-inf")]])
     gap = conservative_gap(q_all, torch.tensor([0.0, 1.0]))

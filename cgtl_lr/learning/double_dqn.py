@@ -27,6 +27,7 @@ buffers, mixed by lerobot's `OnlineOfflineMixer`).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 from dataclasses import dataclass
@@ -97,6 +98,17 @@ def td_loss(prediction: torch.Tensor, target: torch.Tensor, cfg: DoubleDQNConfig
     if cfg.loss == "huber":
         return F.huber_loss(prediction, target, delta=cfg.huber_delta)
     raise ValueError(f"algorithm.loss: expected 'huber' or 'mse', got {cfg.loss!r}")
+
+
+@contextlib.contextmanager
+def evaluating(module: torch.nn.Module):
+    """`module` in eval mode inside the block, back in the mode it was in after it."""
+    was_training = module.training
+    module.eval()
+    try:
+        yield module
+    finally:
+        module.train(was_training)
 
 
 def conservative_gap(q_all: torch.Tensor, q_sa: torch.Tensor) -> torch.Tensor:
@@ -197,10 +209,13 @@ class DoubleDQN(RLAlgorithm):
 
     # ---------------------------------------------------------------- the throw agent
     def throw_q(self, mtc, state: dict) -> torch.Tensor:
-        """Q_t maps; G-Net (and ARE-Net) features are inputs, without gradient (frozen)."""
+        """Q_t maps; G-Net (and ARE-Net) features are inputs, without gradient (frozen), and
+        computed as at a decision: G-Net in eval mode, so that its batch norm neither uses nor
+        updates statistics of the throw batch's whole maps (it learns from grasp patches; the
+        running statistics mixed with whole maps cost the grasp agent its skill online)."""
         p = self.policy
         color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
-        with torch.no_grad():
+        with torch.no_grad(), evaluating(p.gnet):
             q_g, g_u, g_p = p.gnet(color, depth, target)
             k_u = p.are_net.image_features(color, depth) if p.config.mtc_uses_are_features else None
         return mtc(color=color, depth=depth, target_xy=target, mass=state[S.MASS],

@@ -12,11 +12,14 @@ pixel and rotation at once, for a learned policy to rank only grasps the fingers
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor
+
+from cgtl_lr.policies.image_filters import max_filter2d
 
 
 def rotation_thetas(angles: Tensor, scale: float = 1.0, centre: Tensor | None = None) -> Tensor:
@@ -28,6 +31,22 @@ def rotation_thetas(angles: Tensor, scale: float = 1.0, centre: Tensor | None = 
     t = torch.zeros(len(angles), 2, 1, dtype=angles.dtype, device=angles.device) if centre is None \
         else centre[..., None]
     return torch.cat([theta, t], dim=-1)
+
+
+def rotation_grids(rotations: int, height: int, width: int, inverse: bool = False,
+                   device: torch.device | str = "cpu") -> Tensor:
+    """affine_grid (R, H, W, 2) of the R views at angles pi i / R (`rotation_thetas`), or with
+    `inverse` the grids that turn them back; computed once a shape and device (they are
+    constants: a decision would spend ~15 ms recomputing them on a CPU)."""
+    return _cached_grids(rotations, height, width, inverse, str(device))
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_grids(rotations: int, height: int, width: int, inverse: bool, device: str) -> Tensor:
+    with torch.inference_mode(False), torch.no_grad():  # usable under autograd as well
+        angles = torch.arange(rotations, device=device, dtype=torch.float32) * (math.pi / rotations)
+        return F.affine_grid(rotation_thetas(-angles if inverse else angles), (rotations, 1, height, width),
+                             align_corners=False)
 
 
 FINGER_SIZE = (0.010, 0.022)  # m: a pad's footprint, along and across the closing axis
@@ -44,21 +63,20 @@ def clear_grasps(depth: Tensor, rotations: int, bin_size: float, *, open_width: 
     beyond it stand walls `wall_height` high. Checked on `resolution`-pixel rotated views.
     """
     b, _, h, w = depth.shape
-    angles = torch.arange(rotations, device=depth.device, dtype=torch.float32) * (math.pi / rotations)
-    grid = F.affine_grid(rotation_thetas(angles), (rotations, 1, resolution, resolution), align_corners=False)
+    grid = rotation_grids(rotations, resolution, resolution, device=depth.device)
     view = F.grid_sample((depth - wall_height).repeat_interleave(rotations, dim=0), grid.repeat(b, 1, 1, 1),
                          mode="bilinear", padding_mode="zeros", align_corners=False) + wall_height
     px = bin_size / resolution  # metres a pixel of the view
     along = max(1, round(finger_size[0] / px)) | 1
     across = max(1, round(finger_size[1] / px)) | 1
-    pads = F.max_pool2d(view, (across, along), stride=1, padding=(across // 2, along // 2))
+    pads = max_filter2d(view, (across, along))
     offset = round((open_width / 2 + finger_size[0] / 2) / px)
     padded = F.pad(pads, (offset, offset, 0, 0), value=wall_height)
     footprint = torch.maximum(padded[..., :, :-2 * offset], padded[..., :, 2 * offset:])  # x -+ offset
-    top = F.max_pool2d(view, 7, stride=1, padding=3)
+    top = max_filter2d(view, 7)
     tip = torch.clamp(top - torch.maximum(torch.full_like(top, grasp_depth), depth_fraction * top), min=0.0)
     clear = (footprint <= tip + margin).float()
-    back = F.affine_grid(rotation_thetas(-angles), (rotations, 1, h, w), align_corners=False)
+    back = rotation_grids(rotations, h, w, inverse=True, device=depth.device)
     mask = F.grid_sample(clear, back.repeat(b, 1, 1, 1), mode="nearest", padding_mode="zeros",
                          align_corners=False)
     return mask.view(b, rotations, h, w) > 0.5

@@ -30,7 +30,11 @@ class AreNetConfig(SingleStepAdamPolicy, PreTrainedConfig):
     depth_scale: float = 0.1  # m: heights enter as h / depth_scale
     # N s/m: the ARC-map is k_max * sigmoid(logits), so 0 <= k <= k_max; labels above it are left out
     k_max: float = PLAUSIBLE_K_MAX
-    smooth_l1_delta: float = 0.01  # delta of Eq. 8 [N s/m]
+    smooth_l1_delta: float = 0.01  # delta of Eq. 8 [N s/m, per mass_scale of mass with loss_per_mass]
+    # Eq. 8 on k / (m / mass_scale) instead of k (ours): the error that moves the landing;
+    # masses below loss_min_mass_ratio * mass_scale count as that (no division by ~0)
+    loss_per_mass: bool = True
+    loss_min_mass_ratio: float = 0.05
     grasp_patch_radius: int = 6  # px: where k is read when no mask is known (around the grasp)
 
     # Optimisation (paper III-D): Adam at 1e-3 with learning-rate decay and gradient clipping.

@@ -4,7 +4,11 @@
     [k_u, k_m] --fusion (conv, ReLU)--> --decoder (5 transposed convs)--> ARC-map (224 x 224)
 
 Trained with the Smooth-L1 loss of Eq. 8 on the grasped object's pixels only: every other
-pixel carries zero loss and so zero gradient. The object's k is the ARC-map averaged over its
+pixel carries zero loss and so zero gradient. By default (`loss_per_mass`, ours) the error is
+measured in k / m, the drag deceleration per unit speed that moves the landing: an error of
+0.01 N s/m shifts a 10 g foam ball's throw ten times as far as a 100 g block's, and with the
+paper's plain error in k the network fitted the heavy objects' (large, noisy) k and missed
+the light ones' (measured: README, ARE-Net). The object's k is the ARC-map averaged over its
 mask (or over a patch around the grasp pixel when no mask is known yet).
 """
 
@@ -24,13 +28,17 @@ MASK = S.GRASP_MASK
 K_LABEL = "k_label"  # the batch key of the per-attempt k-bar labels (see learning/are_net.py)
 
 
-def masked_smooth_l1(prediction: Tensor, target: Tensor, mask: Tensor, delta: float) -> Tensor:
+def masked_smooth_l1(prediction: Tensor, target: Tensor, mask: Tensor, delta: float,
+                     scale: Tensor | None = None) -> Tensor:
     """Eq. 8 averaged over the masked pixels of each sample, then over the batch.
 
-    prediction (B, 1, H, W); target (B,) the k-bar of each attempt; mask (B, 1, H, W) in {0, 1}.
+    prediction (B, 1, H, W); target (B,) the k-bar of each attempt; mask (B, 1, H, W) in {0, 1};
+    scale (B,): each sample's error is measured in units of its scale (default 1).
     Samples with an empty mask contribute nothing.
     """
     diff = (prediction - target.view(-1, 1, 1, 1)).abs()
+    if scale is not None:
+        diff = diff / scale.view(-1, 1, 1, 1)
     loss = torch.where(diff < delta, 0.5 * diff**2, delta * (diff - 0.5 * delta))
     pixels = mask.sum(dim=(1, 2, 3))
     per_sample = (loss * mask).sum(dim=(1, 2, 3)) / pixels.clamp(min=1.0)
@@ -122,7 +130,10 @@ class AreNetPolicy(PreTrainedPolicy):
         """Training loss (Eq. 8) of a batch with colour, depth, mass, the grasp mask and k_label."""
         prediction = self.arc_map(batch[S.COLOR], batch[S.DEPTH], batch[S.MASS])
         mask = batch[MASK].float()
-        loss = masked_smooth_l1(prediction, batch[K_LABEL], mask, self.config.smooth_l1_delta)
+        scale = None
+        if self.config.loss_per_mass:  # the error in k / m: what moves the landing
+            scale = (batch[S.MASS].reshape(-1) / self.config.mass_scale).clamp(min=self.config.loss_min_mass_ratio)
+        loss = masked_smooth_l1(prediction, batch[K_LABEL], mask, self.config.smooth_l1_delta, scale)
         with torch.no_grad():
             pixel = batch[S.ACTION][:, :2] if S.ACTION in batch else None
             k = self.object_k(prediction, mask, pixel)

@@ -24,15 +24,32 @@ import math
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+from torch.nn.utils.fusion import fuse_conv_bn_weights
 
-from cgtl_lr.policies.grasp_geometry import rotation_thetas
+from cgtl_lr.policies.grasp_geometry import rotation_grids, rotation_thetas
 
 
-def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+class ConvBNReLU(nn.Sequential):
+    """Convolution, batch norm, ReLU. In eval mode the batch norm is folded into the
+    convolution's weights on each call (the same values to float rounding, ~20 % faster on a
+    CPU; cheap: the weights are a few thousand numbers), so the folded weights never go stale.
+    Where a gradient may be wanted the layers run as they are."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        conv, bn = self[0], self[1]
+        if self.training or (torch.is_grad_enabled() and conv.weight.requires_grad):
+            return super().forward(x)  # (folded weights would carry no gradient)
+        weight, bias = fuse_conv_bn_weights(conv.weight, conv.bias, bn.running_mean, bn.running_var, bn.eps,
+                                            bn.weight, bn.bias)
+        return F.relu(F.conv2d(x, weight, bias, conv.stride, conv.padding, conv.dilation), inplace=True)
+
+
+def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1, kernel: int = 3) -> ConvBNReLU:
     # Batch norm, not group norm: at inference it is a per-channel affine map, so every output
     # pixel depends on its receptive field alone, on a patch as on the whole view.
-    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
-                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+    padding = dilation * (kernel // 2)
+    return ConvBNReLU(nn.Conv2d(cin, cout, kernel, stride=stride, padding=padding, dilation=dilation, bias=False),
+                      nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
 
 class OrientedGraspFCN(nn.Module):
@@ -53,7 +70,7 @@ class OrientedGraspFCN(nn.Module):
         self.quarterres = nn.Sequential(conv(w, w, stride=2), conv(w, w), conv(w, w, dilation=2),
                                         conv(w, w, dilation=4))
         self.target = nn.Linear(target_channels, w)  # the throw target joins the bottleneck
-        self.fuse = nn.Sequential(nn.Conv2d(w, w, 1, bias=False), nn.BatchNorm2d(w), nn.ReLU(inplace=True))
+        self.fuse = conv(w, w, kernel=1)
         self.up = conv(2 * w, w // 2)
         self.fine = conv(w, w // 4)
         self.head = nn.Conv2d(w // 4, 1, 1)
@@ -94,9 +111,6 @@ class RotatedGraspNet(nn.Module):
         self.fcn = OrientedGraspFCN(1 + (3 if use_color else 0), width)
         self.feature_channels = self.fcn.feature_channels
 
-    def angles(self, device) -> Tensor:
-        return torch.arange(self.rotations, device=device, dtype=torch.float32) * (math.pi / self.rotations)
-
     def inputs(self, color: Tensor, depth: Tensor) -> Tensor:
         """Network channels, shifted so that zero (grid_sample's padding) is the walls'."""
         x = (depth - self.wall_height) / self.depth_scale
@@ -113,13 +127,11 @@ class RotatedGraspNet(nn.Module):
         """Logits (B, R, H, W) at the input's resolution, and rotation 0's features."""
         b, _, h, w = depth.shape
         x = self.inputs(color, depth)
-        angles = self.angles(depth.device)
-        r = len(angles)
-        grid = F.affine_grid(rotation_thetas(angles), (r, 1, self.resolution, self.resolution),
-                             align_corners=False)
+        r = self.rotations
+        grid = rotation_grids(r, self.resolution, self.resolution, device=depth.device)
         rotated = self.resample(x.repeat_interleave(r, dim=0), grid.repeat(b, 1, 1, 1))
         out, features = self.fcn(rotated, target_xy.repeat_interleave(r, dim=0))
-        back = F.affine_grid(rotation_thetas(-angles), (r, 1, h, w), align_corners=False)
+        back = rotation_grids(r, h, w, inverse=True, device=depth.device)
         # grid_sample's zero padding would read "logit 0" outside the rotated view: pad with
         # a very low logit instead (a grasp the network never saw is no grasp)
         low = -20.0

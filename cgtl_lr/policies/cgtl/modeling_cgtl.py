@@ -4,8 +4,6 @@ MTC-Net) in one lerobot PreTrainedPolicy; the networks are in networks.py and gr
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
@@ -17,6 +15,7 @@ from cgtl_lr.policies.base import GraspDecision, ThrowDecision
 from cgtl_lr.policies.cgtl import configuration_cgtl as C
 from cgtl_lr.policies.cgtl.networks import MTCNet, make_grasp_net
 from cgtl_lr.policies.grasp_geometry import clear_grasps
+from cgtl_lr.policies.image_filters import gaussian_blur2d
 from cgtl_lr.policies.ltr import LearnedThrowReference
 from cgtl_lr.sim.config import BinConfig, GraspConfig, GripperConfig
 
@@ -151,9 +150,7 @@ class CGTLPolicy(PreTrainedPolicy):
         sigma = self.config.grasp_smoothing_px
         if sigma <= 0:
             return q_g
-        import torchvision.transforms.functional as TF
-
-        return TF.gaussian_blur(q_g[:, None], kernel_size=2 * int(math.ceil(2 * sigma)) + 1, sigma=sigma)[:, 0]
+        return gaussian_blur2d(q_g, sigma)
 
     def _observe(self, observation: dict, grasp: bool = True) -> dict:
         """Network outputs for one observation, computed once and shared by the grasp and the
@@ -175,9 +172,14 @@ class CGTLPolicy(PreTrainedPolicy):
         return out
 
     def train(self, mode: bool = True):
-        """Also forgets the cached network outputs: after training, decisions compute afresh."""
+        """Also forgets the cached network outputs: after training, decisions compute afresh.
+        ARE-Net stays in eval mode: it is frozen here, and its batch norm keeps the statistics
+        it was trained with (in train mode every throw batch would move them)."""
         self._cache = None
-        return super().train(mode)
+        super().train(mode)
+        if self.are_net is not None:
+            self.are_net.eval()
+        return self
 
     # --------------------------------------------------------------- the policy protocol
     def reset(self, seed: int | None = None) -> None:

@@ -85,3 +85,21 @@ def test_resume_appends_to_a_finished_dataset(tiny_dataset, tmp_path):
     summary = record(tiny_record_config(root, episodes=3, resume=True))
     assert summary.episodes == 3 and validate_dataset(root) == []
     assert_same_episodes(numeric_frames(root), numeric_frames(tiny_dataset[0]), [0, 1])
+
+
+def test_merged_stats_are_written_in_the_features_order(tmp_path):
+    """The merge writes meta/stats.json in an order that changes from run to run; it is
+    rewritten in info.json's order, so same-seed recordings give the same file."""
+    import json
+
+    from cgtl_lr.recorders.shards import order_stats_as_features
+
+    meta = tmp_path / "meta"
+    meta.mkdir()
+    (meta / "info.json").write_text(json.dumps({"features": {"b": {}, "a": {}, "c": {}}}))
+    stats = {"c": {"mean": [3.0]}, "extra": {"mean": [float("nan")]}, "a": {"mean": [1.0]}, "b": {"mean": [2.0]}}
+    (meta / "stats.json").write_text(json.dumps(stats))
+    order_stats_as_features(tmp_path)
+    written = json.loads((meta / "stats.json").read_text())
+    assert list(written) == ["b", "a", "c", "extra"]
+    assert written["a"] == {"mean": [1.0]} and written["c"] == {"mean": [3.0]}

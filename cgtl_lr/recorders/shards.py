@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
 import os
 import shutil
@@ -40,6 +41,19 @@ def shard_episodes_done(cfg: RecordConfig, root: Path) -> int:
                for i in range(cfg.workers))
 
 
+def order_stats_as_features(root: Path) -> None:
+    """Rewrite meta/stats.json with its features in info.json's order. The merge writes them in
+    an order that changes from run to run (the values do not), so two same-seed recordings would
+    differ in that file alone."""
+    stats_file, info_file = root / "meta" / "stats.json", root / "meta" / "info.json"
+    if not stats_file.exists():
+        return
+    stats = json.loads(stats_file.read_text())
+    order = list(json.loads(info_file.read_text())["features"])
+    keys = [k for k in order if k in stats] + sorted(k for k in stats if k not in order)
+    stats_file.write_text(json.dumps({k: stats[k] for k in keys}, indent=4))
+
+
 def record_sharded(cfg: RecordConfig, root: Path, episode_ids: list[int],
                    progress: Callable[[dict], None]) -> dict:
     from lerobot.datasets.aggregate import aggregate_datasets
@@ -67,6 +81,7 @@ def record_sharded(cfg: RecordConfig, root: Path, episode_ids: list[int],
     quiet_video_encoders()
     aggregate_datasets(repo_ids=[f"{cfg.dataset.repo_id}_shard{i}" for i in range(len(used))],
                        aggr_repo_id=cfg.dataset.repo_id, roots=used, aggr_root=root)
+    order_stats_as_features(root)
     for extra in (S.OBJECTS_FILE, S.CELL_FILE):  # our metadata, which aggregation does not know
         if (used[0] / extra).exists():
             shutil.copy(used[0] / extra, root / extra)

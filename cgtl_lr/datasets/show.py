@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 
 from cgtl_lr.datasets import schema as S  # noqa: E402
 from cgtl_lr.datasets.schema import CELL_FILE  # noqa: E402
+from cgtl_lr.utils.figures import save_figure  # noqa: E402
 
 
 def _image(value) -> np.ndarray:
@@ -118,9 +119,4 @@ def render_attempt(root: str | Path, index: int, output: str | Path, repo_id: st
         dist = f", {100 * error:.1f} cm from the target" if np.isfinite(error) else ""
         outcome = f"grasped {1000 * mass:.0f} g, thrown at {speed:.2f} m/s: {where}{dist}"
     fig.suptitle(f"episode {episode}, attempt {frame}: {outcome}")
-    fig.tight_layout()
-    output = Path(output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(output, dpi=90)
-    plt.close(fig)
-    return output
+    return save_figure(fig, output, dpi=90)

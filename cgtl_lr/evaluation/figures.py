@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cgtl_lr.evaluation.tables import DISPLAY  # noqa: E402
+from cgtl_lr.utils.figures import save_figure  # noqa: E402
 
 
 def online_curve(train_log: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -51,10 +52,7 @@ def training_curves(methods_dir: Path, methods: list[str], path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[1].legend(fontsize=7, ncol=2)
     fig.suptitle("Online training (paper Fig. 6): success rates since the online phase began")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def scene_maps(methods_dir: Path, methods: list[str], path: Path, *, seed: int = 0,
@@ -96,10 +94,7 @@ def scene_maps(methods_dir: Path, methods: list[str], path: Path, *, seed: int =
             ax.plot(*grasp.pixel, "c+", ms=12, mew=2)
     fig.suptitle(f"{DISPLAY.get(chosen, chosen)} on sample bins (paper Figs. 7-8); + the chosen grasp; "
                  f"ARC-map and v_c for a {1000 * mass:.0f} g object", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def far_study(results: dict, path: Path, table_path: Path | None = None) -> Path:
@@ -135,9 +130,7 @@ def far_study(results: dict, path: Path, table_path: Path | None = None) -> Path
     ax.set_ylabel("grasp distance from the CoM [cm]")
     ax.set_title(f"Stick-shaped objects ({', '.join(sorted(sticks))}): where each method grasps", fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     if table_path is not None:
         lines = ["| method | near: stick grasps | near: offset from CoM | far: stick grasps | "
                  "far: offset from CoM | far: TSR |", "|---|---|---|---|---|---|"]
@@ -178,10 +171,5 @@ def hit_windows(result: dict, path: Path, objects: list[str], per_object: int = 
     ax.invert_yaxis()
     ax.set_xlabel("release speed / drag-free speed (blue: the sweep speeds that hit)")
     ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 

@@ -195,6 +195,8 @@ def plot_per_object(metrics: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from cgtl_lr.utils.figures import save_figure
+
     rows = metrics["per_object"]
     names = list(rows)
     tsr = [0.0 if math.isnan(rows[n]["tsr"]) else 100 * rows[n]["tsr"] for n in names]
@@ -209,6 +211,4 @@ def plot_per_object(metrics: dict, path: Path) -> None:
     g, t, c = (metrics[k]["mean"] for k in ("gsr", "tsr", "cr"))
     ax.set_title(f"{metrics['policy_type']} on {metrics['split']}: GSR {100 * g:.0f}%  "
                  f"TSR {100 * t:.0f}%  CR {100 * c:.0f}%", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)

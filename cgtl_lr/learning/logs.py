@@ -53,6 +53,8 @@ def plot_rounds(rounds: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from cgtl_lr.utils.figures import save_figure
+
     x = [r["round"] + 1 for r in rounds]
     fig, ax = plt.subplots(figsize=(5, 3.2))
     ax.plot(x, [100 * r["grasp_success"] for r in rounds], "o-", label="grasp success")
@@ -62,9 +64,7 @@ def plot_rounds(rounds: list[dict], path: Path) -> None:
     ax.set_ylim(0, 100)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 class TrainLogger:

@@ -11,6 +11,16 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
+    """Lay `fig` out, write it to `path` (making its folder) and close it; the path written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def cell_overview(side: np.ndarray, color: np.ndarray, height: np.ndarray, landing: np.ndarray,
                   path: str | Path, *, landing_pixel=None, target_pixel=None, title: str = "") -> Path:
     """Side view, bin heightmaps (colour, metric depth) and the box camera, in one PNG."""
@@ -37,7 +47,4 @@ def cell_overview(side: np.ndarray, color: np.ndarray, height: np.ndarray, landi
         ax.set_yticks([])
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)

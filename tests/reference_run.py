@@ -55,7 +55,9 @@ def recording_reference(root: Path) -> dict:
 def evaluation_reference(out: Path) -> dict:
     from cgtl_lr.evaluation.runner import EvalConfig, EvalSettings, evaluate
 
-    metrics = evaluate(EvalConfig(eval=EvalSettings(split="seen", rounds=2, attempts=6),
+    # max_failures_in_a_row=0: the protocol the reference was recorded with (bins refilled only
+    # when empty); the rule that refills a stuck bin has its own test (test_record.py).
+    metrics = evaluate(EvalConfig(eval=EvalSettings(split="seen", rounds=2, attempts=6, max_failures_in_a_row=0),
                                   output_dir=str(out), seed=0, progress=False))
     metrics = json.loads((out / "metrics.json").read_text())
     metrics.pop("seconds", None)

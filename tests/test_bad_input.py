@@ -91,6 +91,8 @@ def test_box_region_comes_from_the_cell_and_keeps_the_papers_splits():
      "--eval.attempts: expected an integer, got 'abc'"),
     ("cgtl-eval", ["--policy.type=heuristic", "--eval.box_offset=abc"],
      "--eval.box_offset: expected a list of numbers, e.g. [0.0, 0.1], got 'abc'"),
+    ("cgtl-eval", ["--policy.type=heuristic", "--eval.max_failures_in_a_row=-2"],
+     "eval.max_failures_in_a_row: expected an integer >= 0 (0: off), got -2"),
     ("cgtl-eval", ["--policy.type=heuristic", "--eval.attemps=3"],
      "--eval.attemps: not a flag of this command (did you mean --eval.attempts?)"),
     ("cgtl-record", ["--dataset.num_episodes=ten"],

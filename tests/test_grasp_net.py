@@ -139,6 +139,39 @@ def test_a_failed_grasp_is_not_tried_again_in_an_unchanged_scene():
     assert greedy.choose_grasp(observation(depth)) == greedy.choose_grasp(observation(depth)) == first
 
 
+def test_a_failure_nudged_by_a_few_pixels_stays_forbidden():
+    """A failed grasp that pushed its object 2 px is the same grasp; a real move frees it."""
+    from cgtl_lr.policies.cgtl.modeling_cgtl import FailureMemory
+
+    memory = FailureMemory()
+    depth = np.zeros((224, 224), np.float32)
+    depth[50:80, 60:75] = 0.03
+    memory.tried(GraspDecision((67, 65), 4), depth)
+    nudged = np.roll(depth, 2, axis=1)
+    assert memory.forbidden(nudged, 18)  # still remembered
+    moved = np.roll(depth, 12, axis=1)
+    assert memory.forbidden(moved, 18) == []  # the object moved for real
+
+
+def test_when_every_clear_grasp_failed_the_next_one_comes_from_the_other_object_pixels():
+    """A knob in a corner may have a handful of clear grasps, all failing: the agent then ranks
+    every other pixel of the contents rather than retrying its best failure."""
+    depth = np.zeros((224, 224), np.float32)
+    depth[100:120, 100:120] = 0.03
+    policy = planted_policy(peak=(110, 110, 4))
+    tiers = policy.candidate_tiers(torch.from_numpy(depth)[None, None])
+    assert [int(t.sum()) for t in tiers] == sorted(int(t.sum()) for t in tiers)  # narrowest first
+    only = torch.zeros_like(tiers[0])
+    only[4, 110, 110] = True  # one clear grasp, the best
+    policy.candidate_tiers = lambda d: [only, tiers[-2], tiers[-1]]
+    policy.reset(0)
+    first = policy.choose_grasp(observation(depth))
+    assert first == GraspDecision((110, 110), 4)
+    second = policy.choose_grasp(observation(depth))  # the first failed
+    assert second != first
+    assert depth[second.pixel[1], second.pixel[0]] > 0  # still on the object
+
+
 @pytest.mark.slow
 def test_a_short_training_run_grasps_better_than_random_object_pixels(tmp_path):
     """A few minutes of offline learning on an exploring recording: in fresh bins the greedy

@@ -217,3 +217,31 @@ def test_an_impossible_grasp_from_a_policy_is_a_recorded_miss():
     a = attempts[0]
     assert a.valid and not a.grasp_success and not a.thrown
     assert a.grasp_outcome.angle == pytest.approx(3 * np.pi / 18)
+
+
+def test_a_session_ends_after_so_many_failed_grasps_in_a_row():
+    """An object no grasp reaches (flat against a wall) must not eat a whole session: with
+    max_failures_in_a_row=N the session ends at the N-th failure in a row, the failures kept."""
+    from cgtl_lr.rollout import GraspDecision, run_session
+    from cgtl_lr.sim.config import SceneConfig
+
+    class Floor:
+        name = "floor"
+
+        def reset(self, seed=None):
+            pass
+
+        def choose_grasp(self, observation):
+            return GraspDecision((112, 112), 0)
+
+        def choose_throw(self, observation, grasp, geometry):  # pragma: no cover - never held
+            raise AssertionError("nothing was held")
+
+    env = GraspThrowEnv(SceneConfig(num_objects=1), max_attempts=10)
+    try:
+        capped = run_session(env, Floor(), seed=3, max_failures_in_a_row=2)
+        free = run_session(env, Floor(), seed=3)
+    finally:
+        env.close()
+    assert len(capped) < len(free)
+    assert capped[-1].done and not capped[-1].grasp_success and not capped[-2].grasp_success

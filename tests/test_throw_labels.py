@@ -229,3 +229,24 @@ def test_every_recorded_throw_supervises_every_compensation():
     with torch.no_grad():
         q = algo.throw_q(policy.mtc, batch["state"])[0, :, 10, 10].numpy()
     assert np.corrcoef(q, targets)[0, 1] > 0.9  # ranked as the targets, not only the executed one
+
+
+def test_a_recorded_throw_read_back_for_training_has_its_counterfactual_targets(tiny_dataset):
+    """The trainer reads the columns a throw's counterfactual targets come from (release point,
+    touch-down): every throw of a recording whose touch-down was seen supervises all channels
+    (a column missing from FRAME_COLUMNS once left every offline throw with one target)."""
+    from cgtl_lr.datasets import schema as S
+    from cgtl_lr.datasets.loading import load_attempts
+    from cgtl_lr.datasets.rewards import RewardConfig
+    from cgtl_lr.learning.cgtl_training import FRAME_COLUMNS
+    from cgtl_lr.learning.counterfactual import counterfactual_rewards
+    from cgtl_lr.recorders.frames import frame_to_attempt
+
+    root, _ = tiny_dataset
+    loaded = load_attempts(root, FRAME_COLUMNS, videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
+    attempts = [frame_to_attempt(loaded.frame(r)) for r in range(len(loaded))]
+    seen = [a for a in attempts if a.thrown and a.throw_outcome.touchdown_detected]
+    assert seen, "the tiny recording has no throw with a touch-down"
+    for a in seen:
+        r = counterfactual_rewards(a, a.throw_outcome.executed_speed + np.array([-0.1, 0.0, 0.1]), RewardConfig())
+        assert r is not None and np.isfinite(r).all()

@@ -2,7 +2,8 @@
 
 A round is `attempts` attempts (paper: 3 rounds of 20). It starts from a freshly dropped bin;
 when the bin is empty the objects are dropped again ("we return them to the robot workspace"),
-so every round has the same number of attempts. Round r, refill j uses the seed derived from
+and so they are after `max_failures_in_a_row` failed grasps in a row (a bin state no grasp
+reaches), so every round has the same number of attempts. Round r, refill j uses the seed derived from
 (--seed, r, j) and the policy is reset with the round's seed: the same seed gives the same
 attempts and the same metrics.
 """
@@ -37,6 +38,9 @@ class EvalSettings:
     box_offset: list[float] | None = None  # custom split: [dx, dy] of the box [m]
     box_yaw_deg: float | None = None  # custom split: the box's yaw [deg]
     max_invalid: int = 20  # diverged attempts tolerated in a round before giving up
+    # The objects are dropped again after this many failed grasps in a row (0: only when the
+    # bin is empty; rollout/session.py says why). The failures count.
+    max_failures_in_a_row: int = 5
 
     def validate(self) -> None:
         if self.split not in SPLITS:
@@ -45,6 +49,9 @@ class EvalSettings:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"eval.{name}: expected an integer >= 1, got {value!r}")
+        if not isinstance(self.max_failures_in_a_row, int) or self.max_failures_in_a_row < 0:
+            raise ValueError(f"eval.max_failures_in_a_row: expected an integer >= 0 (0: off), "
+                             f"got {self.max_failures_in_a_row!r}")
 
 
 EvalPolicyConfig = PolicyChoice
@@ -93,7 +100,8 @@ def split_of(cfg: EvalConfig):
 
 def run_rounds(policy, cfg: EvalConfig, on_attempt=None) -> list[Outcome]:
     """Every attempt of every round, in order: each round is bin sessions from freshly
-    dropped bins until it has `eval.attempts` valid attempts."""
+    dropped bins until it has `eval.attempts` valid attempts. A session ends when the bin is
+    empty or after `eval.max_failures_in_a_row` failed grasps in a row."""
     from cgtl_lr.rollout import run_session
     from cgtl_lr.sim.env import GraspThrowEnv
 
@@ -120,7 +128,8 @@ def run_rounds(policy, cfg: EvalConfig, on_attempt=None) -> list[Outcome]:
             refill = 0
             while count["valid"] < settings.attempts:
                 # bin empty (or the physics diverged): drop the objects again
-                run_session(env, policy, round_seed(cfg.seed, r, refill), on_attempt=score)
+                run_session(env, policy, round_seed(cfg.seed, r, refill), on_attempt=score,
+                            max_failures_in_a_row=settings.max_failures_in_a_row)
                 refill += 1
     finally:
         env.close()

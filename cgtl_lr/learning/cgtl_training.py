@@ -42,10 +42,12 @@ from cgtl_lr.utils.jsonable import jsonable
 
 logger = logging.getLogger(__name__)
 
-# The features an attempt needs to become transitions (besides colour, depth and the mask).
+# The features an attempt needs to become transitions (besides colour, depth and the mask):
+# the throw's release and touch-down too, from which its counterfactual targets come.
 FRAME_COLUMNS = [S.TARGET, S.MASS, S.ACTION, S.REFERENCE_SPEED, S.COMPENSATION_SPEED,
                  S.GRASP_SUCCESS, S.THROWN, S.THROW_SUCCESS, S.LANDING_ERROR, S.VALID, S.DONE,
-                 S.EXECUTED_SPEED, S.RELEASE_DISTANCE, S.RELEASE_HEIGHT, S.RELEASE_ANGLE]
+                 S.EXECUTED_SPEED, S.OVERSPEED, S.RELEASE_POSITION, S.RELEASE_DISTANCE, S.RELEASE_HEIGHT,
+                 S.RELEASE_ANGLE, S.TOUCHDOWN_DETECTED, S.TOUCHDOWN_POSITION]
 
 
 # Nested configs whose defaults differ from their class's have their own class: draccus builds a
@@ -70,6 +72,7 @@ class OnlineConfig:
     updates_per_attempt: int = 1
     online_ratio: float = 0.5  # share of each batch drawn from online transitions
     max_attempts_per_session: int = 15
+    max_failures_in_a_row: int = 5  # a session ends after so many failed grasps in a row (0: never)
     scene: OnlineSceneConfig = field(default_factory=OnlineSceneConfig)
     dataset_repo_id: str = "local/cgtl_online"  # where the online attempts are recorded
     dataset_root: str | None = None  # default: <output_dir>/online_dataset
@@ -344,7 +347,8 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
                     seed = episode_seed(cfg.seed + 1, session)
                     policy.epsilon = cfg.algorithm.epsilon(progress["online_attempts"])
                     policy.eval()
-                    attempts = run_session(env, policy, seed, capture=True, on_attempt=learn)
+                    attempts = run_session(env, policy, seed, capture=True, on_attempt=learn,
+                                           max_failures_in_a_row=cfg.online.max_failures_in_a_row)
                     writer.write_episode(session, [attempt_to_frame(a, reward=rewards, task=writer.spec.task)
                                                    for a in attempts])
                     progress["online_sessions"] += 1

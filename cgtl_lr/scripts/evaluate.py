@@ -4,7 +4,7 @@ A grasp-throw policy, on rounds of simulated attempts on one split (paper Eqs. 1
 
     cgtl-eval --policy.path=outputs/train/cgtl/checkpoints/last   # or --policy.type=heuristic
               --eval.split=seen|unseen|new_position|far_position|custom --eval.rounds=3 \\
-              --eval.attempts=20 --output_dir=DIR --seed=0
+              --eval.attempts=20 --output_dir=DIR --seed=0 [--eval.max_failures_in_a_row=5]
               [--eval.objects=DIR|a.yaml,b.yaml --eval.box_offset="[0,0.1]" --eval.box_yaw_deg=0]
 
 writes metrics.json (gsr, tsr, cr as {mean, std} over rounds, per-round and per-object rows),

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from scipy.ndimage import maximum_filter, minimum_filter
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor
 
@@ -26,15 +27,18 @@ class FailureMemory:
     A grasp failed when no throw followed it. It stays forbidden (with its neighbours: `radius`
     pixels, one rotation step either way) while the heightmap around it is about the same; when
     something there moved for real (more than `changed_share` of the window by more than
-    `changed_height`), it may be tried again. A failed grasp often nudges its object by a few
-    millimetres: that alone does not make the same grasp worth another try (measured: with a
-    2 mm / 2 % rule the trained G-IPE grasped 60.7 % on the seen split, with 5 mm / 15 % 64.7 %).
+    `changed_height`, beyond a shift of `shift_px` pixels), it may be tried again. A failed
+    grasp often nudges its object by a few millimetres: that alone does not make the same grasp
+    worth another try (measured: with a 2 mm / 2 % rule the trained G-IPE grasped 60.7 % on the
+    seen split, with 5 mm / 15 % 64.7 %; a knob in a corner, nudged a few pixels by each try, was
+    tried at the same grasp again and again until the rule tolerated the shift).
     """
 
     def __init__(self, radius: int = 4, window: int = 24, changed_height: float = 0.005,
-                 changed_share: float = 0.15):
+                 changed_share: float = 0.15, shift_px: int = 3):
         self.radius, self.window = radius, window
         self.changed_height, self.changed_share = changed_height, changed_share
+        self.shift_px = shift_px
         self.failed: list[tuple[GraspDecision, np.ndarray]] = []
         self.pending: tuple[GraspDecision, np.ndarray] | None = None
 
@@ -53,6 +57,14 @@ class FailureMemory:
         w = self.window
         return slice(max(0, v - w), min(size, v + w + 1)), slice(max(0, u - w), min(size, u + w + 1))
 
+    def changed(self, before: np.ndarray, now: np.ndarray) -> bool:
+        """Whether the scene moved for real between two windows: a pixel changed when no pixel
+        within `shift_px` of it before was within `changed_height` of its height now."""
+        size = 2 * self.shift_px + 1
+        high = maximum_filter(before, size=size, mode="nearest") + self.changed_height
+        low = minimum_filter(before, size=size, mode="nearest") - self.changed_height
+        return float(np.mean((now > high) | (now < low))) > self.changed_share
+
     def forbidden(self, depth: np.ndarray, rotations: int) -> list[tuple[int, slice, slice]]:
         """(rotation, rows, columns) blocks the next grasp must avoid in scene `depth`."""
         if self.pending is not None:  # no throw since the last grasp: it failed
@@ -61,8 +73,7 @@ class FailureMemory:
         blocks = []
         size = depth.shape[0]
         self.failed = [(d, before) for d, before in self.failed
-                       if np.mean(np.abs(before[self._window(d, size)] - depth[self._window(d, size)])
-                                  > self.changed_height) <= self.changed_share]
+                       if not self.changed(before[self._window(d, size)], depth[self._window(d, size)])]
         for d, _ in self.failed:
             u, v = d.pixel
             rows = slice(max(0, v - self.radius), v + self.radius + 1)
@@ -188,42 +199,42 @@ class CGTLPolicy(PreTrainedPolicy):
             self.rng = np.random.default_rng(seed)
         self.memory.clear()
 
-    def candidates(self, depth: Tensor) -> Tensor:
-        """(R, H, W) the grasps the agent chooses among: pixels of the bin's contents and, with
+    def candidate_tiers(self, depth: Tensor) -> list[Tensor]:
+        """(R, H, W) grasp sets the agent chooses among, narrowest first: with
         `grasp_candidates: clear`, rotations whose open fingers reach down clear of neighbours
-        and walls (policies/grasp_geometry.py); all contents where no grasp is clear."""
+        and walls (policies/grasp_geometry.py); then every pixel of the bin's contents; then
+        the whole heightmap. The greedy choice comes from the first set with a grasp that has
+        not failed in the scene as it is (an object in a corner may have only a few clear
+        grasps, all of which can fail)."""
         allowed = self.grasp_mask(depth)[0, 0]
-        if not bool(allowed.any()):
-            allowed = torch.ones_like(allowed)
-        allowed = allowed[None].expand(self.config.rotations, -1, -1)
-        if self.config.grasp_candidates == "clear":
+        tiers = [allowed[None].expand(self.config.rotations, -1, -1)] if bool(allowed.any()) else []
+        if self.config.grasp_candidates == "clear" and tiers:
             g, b = GraspConfig(), BinConfig()
             clear = clear_grasps(depth, self.config.rotations, b.inner_size, open_width=GripperConfig().open_width,
                                  grasp_depth=g.depth_below_surface, depth_fraction=g.depth_fraction,
-                                 wall_height=self.config.bin_wall_height)[0] & allowed
+                                 wall_height=self.config.bin_wall_height)[0] & tiers[0]
             if bool(clear.any()):
-                return clear
-        return allowed
+                tiers.insert(0, clear)
+        return tiers + [torch.ones(self.config.rotations, *depth.shape[-2:], dtype=torch.bool, device=depth.device)]
 
     @torch.inference_mode()
     def choose_grasp(self, observation: dict) -> GraspDecision:
         out = self._observe(observation)
-        allowed = self.candidates(out["depth"])
-        depth = np.asarray(observation["depth"], np.float32).reshape(allowed.shape[1:])
+        tiers = self.candidate_tiers(out["depth"])
+        depth = np.asarray(observation["depth"], np.float32).reshape(tiers[0].shape[1:])
         blocks = self.memory.forbidden(depth, self.config.rotations) if self.config.no_repeat else []
+        untried = torch.ones_like(tiers[0])
+        for rotation, rows, cols in blocks:
+            untried[rotation, rows, cols] = False
         if self.rng.random() < self.epsilon:  # explore: a random candidate
-            rs, vs, us = torch.nonzero(allowed, as_tuple=True)
+            rs, vs, us = torch.nonzero(tiers[0], as_tuple=True)
             i = int(self.rng.integers(len(vs)))
             decision = GraspDecision((int(us[i]), int(vs[i])), int(rs[i]))
         else:
             q_g = self.smoothed(out["q_g"][0])
+            # the first set with an untried grasp (all tried everywhere: the plain first set)
+            allowed = next((t & untried for t in tiers if bool((t & untried).any())), tiers[0])
             q = q_g.masked_fill(~allowed, float("-inf"))
-            if blocks:
-                q = q.clone()
-                for rotation, rows, cols in blocks:
-                    q[rotation, rows, cols] = float("-inf")
-                if not bool(torch.isfinite(q).any()):  # everything tried: back to the plain argmax
-                    q = q_g.masked_fill(~allowed, float("-inf"))
             flat = int(torch.argmax(q))
             rotation, rest = divmod(flat, q.shape[1] * q.shape[2])
             v, u = divmod(rest, q.shape[2])

@@ -1,7 +1,7 @@
 """Decision time, training throughput and replay memory of the CGTL policy.
 
 Run:  .venv/bin/python benchmarks/bench_policy.py [--policy cgtl] [--backbone fcn]
-          [--are-resolution 224] [--device cpu] [--repeats 30] [--updates 10]
+          [--are-resolution 224] [--device cpu] [--precision auto|fp32|bf16] [--repeats 30] [--updates 10]
           [--replay-attempts 10000] [--json PATH]
 
 Prints labelled figures (and writes `decision_ms`, `train_samples_per_s` and the parts to
@@ -12,7 +12,8 @@ Prints labelled figures (and writes `decision_ms`, `train_samples_per_s` and the
     together, at the algorithm's batch sizes);
   * a replay store of 10,000 attempts in under 4 GB (filled, so the pages are really used).
 Inputs are random heightmaps: the cost of the networks does not depend on what they show.
-Torch runs on the threads `cgtl_lr.utils.threads` gives one process (all cores).
+Torch runs on the threads `cgtl_lr.utils.threads` gives one process (all cores), in the
+policy's precision (`--precision`, default auto: bfloat16 where the CPU has AMX-BF16).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig  # noqa: E402
 from cgtl_lr.learning.replay import AttemptStore, TransitionBuffer  # noqa: E402
 from cgtl_lr.physics import release_speed_with_reason  # noqa: E402
 from cgtl_lr.policies.cgtl import METHOD_CONFIGS, POLICY_CLASSES  # noqa: E402
+from cgtl_lr.utils.precision import PRECISIONS, compute_dtype  # noqa: E402
 from cgtl_lr.utils.threads import configure_torch_threads  # noqa: E402
 
 TARGET_DECISION_MS = 50.0
@@ -84,7 +86,8 @@ def bench_decision(policy, repeats: int, rng) -> dict:
     depth = torch.from_numpy(obs["depth"][..., 0])[None, None].to(device)
     target = torch.tensor(np.asarray(obs["target"][:2], np.float32)[None], device=device)
     mass = torch.tensor([0.05], device=device)
-    with torch.inference_mode():
+    pixel = torch.tensor([[100, 100]], device=device)
+    with torch.inference_mode(), policy.autocast():
         parts["G-Net"] = timed(lambda: policy.gnet(color, depth, target), repeats)
         q_g, g_u, g_p = policy.gnet(color, depth, target)
         if policy.are_net is not None:
@@ -96,7 +99,7 @@ def bench_decision(policy, repeats: int, rng) -> dict:
             k_u = None
         if policy.mtc is not None:
             parts["MTC-Net"] = timed(lambda: policy.mtc(color=color, depth=depth, target_xy=target, mass=mass,
-                                                        g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u), repeats)
+                                                        g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixel), repeats)
     parts["PE-AD"] = timed(lambda: release_speed_with_reason(GEOMETRY["distance"], GEOMETRY["height"], 0.05, 0.04,
                                                              GEOMETRY["elevation"]), repeats)
     return {"total": total, **parts}
@@ -156,6 +159,8 @@ def main() -> int:
                     help="encoder_resolution of a ResNet G-Net")
     ap.add_argument("--are-resolution", type=int, default=defaults.are_encoder_resolution)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--precision", default=defaults.precision, choices=PRECISIONS,
+                    help="the networks' arithmetic (auto: bfloat16 where the device has it natively)")
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--updates", type=int, default=10)
     ap.add_argument("--replay-attempts", type=int, default=10_000)
@@ -165,10 +170,12 @@ def main() -> int:
     rng = np.random.default_rng(0)
     torch.manual_seed(0)
     cfg = METHOD_CONFIGS[args.policy](backbone=args.backbone, encoder_resolution=args.resolution,
-                                      are_encoder_resolution=args.are_resolution, device=args.device)
+                                      are_encoder_resolution=args.are_resolution, device=args.device,
+                                      precision=args.precision)
     policy = POLICY_CLASSES[args.policy](cfg).to(args.device).eval()
     print(f"{args.policy}: G-Net {args.backbone}, ARE-Net {cfg.are_backbone} at {args.are_resolution} px, "
-          f"on {args.device} ({torch.get_num_threads()} CPU threads)")
+          f"on {args.device} ({torch.get_num_threads()} CPU threads), computing in "
+          f"{str(compute_dtype(args.precision, args.device)).removeprefix('torch.')} (precision {args.precision})")
 
     d = bench_decision(policy, args.repeats, rng)
     print(f"decision (median of {args.repeats}): {1000 * d['total']:.1f} ms "
@@ -192,6 +199,7 @@ def main() -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "policy": args.policy, "backbone": args.backbone, "threads": torch.get_num_threads(),
+            "precision": args.precision, "dtype": str(compute_dtype(args.precision, args.device)),
             "decision_ms": 1000 * d["total"], "parts_ms": {k: 1000 * v for k, v in d.items() if k != "total"},
             "train_samples_per_s": t["samples_per_s"], "update_s": t["update_s"],
             "replay_gb_per_10000": gb * 10_000 / args.replay_attempts}, indent=1))

@@ -93,6 +93,8 @@ def test_box_region_comes_from_the_cell_and_keeps_the_papers_splits():
      "--eval.box_offset: expected a list of numbers, e.g. [0.0, 0.1], got 'abc'"),
     ("cgtl-eval", ["--policy.type=heuristic", "--eval.max_failures_in_a_row=-2"],
      "eval.max_failures_in_a_row: expected an integer >= 0 (0: off), got -2"),
+    ("cgtl-eval", ["--policy.type=heuristic", "--policy.precision=half"],
+     "policy.precision: expected one of ['auto', 'fp32', 'bf16'], got 'half'"),
     ("cgtl-eval", ["--policy.type=heuristic", "--eval.attemps=3"],
      "--eval.attemps: not a flag of this command (did you mean --eval.attempts?)"),
     ("cgtl-record", ["--dataset.num_episodes=ten"],
@@ -108,6 +110,15 @@ def test_malformed_flag_values_are_one_line_naming_the_flag(command, args, named
 def test_train_names_the_malformed_flag():
     out = run_cli("cgtl-train", f"--config={REPO_ROOT / 'policies' / 'are_net.yaml'}", "--steps=many")
     assert_one_line_error(out, "cgtl-train", "--steps: expected an integer, got 'many'")
+
+
+@pytest.mark.parametrize("flag, named", [
+    ("--policy.precision=half", "--policy.precision: expected one of ['auto', 'fp32', 'bf16'], got 'half'"),
+    ("--policy.reference=magic", "--policy.reference: expected one of ['ltr', 'ipe', 'none'], got 'magic'"),
+])
+def test_train_names_the_policy_field_its_config_refuses(flag, named):
+    out = run_cli("cgtl-train", f"--config={REPO_ROOT / 'policies' / 'cgtl.yaml'}", flag)
+    assert_one_line_error(out, "cgtl-train", named)
 
 
 def test_parse_flags_names_config_file_fields_and_bad_yaml(tmp_path):

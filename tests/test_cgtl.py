@@ -92,6 +92,30 @@ def test_a_throw_update_leaves_the_frozen_networks_batch_norm_statistics_alone()
         assert all(torch.equal(b, a) for b, a in zip(before, after))
 
 
+def test_mtc_net_learns_a_compensation_for_each_mass():
+    """Counterfactual targets that peak at -0.1 m/s for a 15 g object and at +0.1 m/s for a
+    150 g one, the scene otherwise the same: after 40 throw updates the greedy compensation
+    follows the mass."""
+    policy = small_policy("cgtl")
+    values = np.asarray(policy.config.compensation_values())
+    store = AttemptStore(4)
+    obs = observation()
+    buf = TransitionBuffer(store, 4, channels=len(values))
+    for i, (mass, peak) in enumerate([(0.015, -0.1), (0.15, 0.1)] * 2):
+        store.add(obs["color"], obs["depth"], obs["target"], mass, obs["grasp_mask"])
+        curve = np.exp(-np.abs(values - peak) / 0.05).astype(np.float32)
+        buf.add(i, (110, 110, 10), float(curve[10]), -1, True, counterfactual=curve)
+    batch = buf.batch(np.arange(4))
+    algo = DoubleDQN(policy, DoubleDQNConfig(batch_size=4))
+    policy.train()
+    for _ in range(40):
+        algo.update(iter([{"grasp": None, "throw": batch}]))
+    policy.eval()
+    with torch.no_grad():
+        q = algo.throw_q(policy.mtc, batch["state"], batch["action"][:, :2])
+    assert values[q.argmax(dim=1).numpy()].tolist() == pytest.approx([-0.1, 0.1, -0.1, 0.1])
+
+
 def test_conservative_gap_is_logsumexp_over_allowed_actions_minus_the_data_action():
     q_all = torch.tensor([[0.0, 0.0, float("-inf")], [1.0, float("-inf"), float("-inf")]])
     gap = conservative_gap(q_all, torch.tensor([0.0, 1.0]))
@@ -185,6 +209,42 @@ def test_q_map_shapes_at_the_paper_resolution(backbone):
     else:  # the paper's: a 7 x 7 map and the position encoder's G_p
         assert g_u.shape[-2:] == (7, 7) and g_p.shape == (2, 1, 7, 7)
     assert q_t.shape == (2, policy.config.compensation_bins, 224, 224)
+
+
+def test_a_decoder_read_at_pixels_gives_its_full_map_there():
+    from cgtl_lr.policies.cgtl.networks import AffordanceDecoder
+
+    torch.manual_seed(0)
+    decoder = AffordanceDecoder(8, 5, 224).eval()
+    features = torch.randn(4, 8, 28, 28)
+    pixels = torch.tensor([[0, 0], [223, 5], [117, 64], [3, 223]])  # corners and edges clamp
+    with torch.no_grad():
+        full, at = decoder(features), decoder(features, at=pixels)
+    expected = full[torch.arange(4), :, pixels[:, 1], pixels[:, 0]]
+    assert at.shape == (4, 5)
+    torch.testing.assert_close(at, expected, atol=1e-5, rtol=1e-5)
+
+
+def test_bfloat16_decisions_follow_the_float32_ones():
+    fp32, bf16 = small_policy("cgtl", precision="fp32"), small_policy("cgtl", precision="bf16")
+    with torch.no_grad():
+        for p in fp32.parameters():
+            p.add_(0.05 * torch.randn_like(p))  # not the initial weights
+    bf16.load_state_dict(fp32.state_dict())
+    assert next(bf16.are_net.encoder.parameters()).dtype == torch.bfloat16  # frozen: held as computed
+    obs = {**observation(2), "mass": np.array([0.2])}
+    q32, q16 = fp32.grasp_map(obs), bf16.grasp_map(obs)
+    assert q16.dtype == torch.float32  # Q_g leaves the network in float32 either way
+    assert float((q32 - q16).abs().max()) < 0.02 * fp32.config.grasp_q_max()
+    g = bf16.choose_grasp(obs)
+    allowed = fp32.candidate_tiers(fp32._observe(obs)["depth"])[0]
+    ranked = q32.masked_fill(~allowed, float("-inf")).flatten().sort(descending=True).values
+    assert float(q32[g.rotation, g.pixel[1], g.pixel[0]]) >= float(ranked[int(0.01 * allowed.sum())])
+    geometry = {"distance": 0.6, "height": -0.4, "elevation": np.pi / 4}
+    t32, t16 = fp32.choose_throw(obs, g, geometry), bf16.choose_throw(obs, g, geometry)
+    assert t16.reference_speed == pytest.approx(t32.reference_speed, rel=0.02)
+    with pytest.raises(ValueError, match="precision"):
+        METHOD_CONFIGS["cgtl"](precision="fp16")
 
 
 def test_method_switches_build_the_right_networks():

@@ -38,7 +38,7 @@ from lerobot.rl.algorithms.base import RLAlgorithm
 from lerobot.rl.algorithms.configs import RLAlgorithmConfig, TrainingStats
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.learning.replay import q_at, q_over_channels
+from cgtl_lr.learning.replay import q_at
 
 
 @RLAlgorithmConfig.register_subclass("double_dqn")
@@ -208,8 +208,9 @@ class DoubleDQN(RLAlgorithm):
         return gnet.patch_logits(s[S.COLOR], s[S.DEPTH], s[S.TARGET][:, :2], pixel, angle, mirror)
 
     # ---------------------------------------------------------------- the throw agent
-    def throw_q(self, mtc, state: dict) -> torch.Tensor:
-        """Q_t maps; G-Net (and ARE-Net) features are inputs, without gradient (frozen), and
+    def throw_q(self, mtc, state: dict, pixels: torch.Tensor | None = None) -> torch.Tensor:
+        """Q_t maps (B, K, H, W), or (B, K) at `pixels` (B, 2) = (u, v) (what a step needs, at a
+        fraction of the maps' cost); G-Net (and ARE-Net) features are inputs, without gradient (frozen), and
         computed as at a decision: G-Net in eval mode, so that its batch norm neither uses nor
         updates statistics of the throw batch's whole maps (it learns from grasp patches; the
         running statistics mixed with whole maps cost the grasp agent its skill online)."""
@@ -219,29 +220,27 @@ class DoubleDQN(RLAlgorithm):
             q_g, g_u, g_p = p.gnet(color, depth, target)
             k_u = p.are_net.image_features(color, depth) if p.config.mtc_uses_are_features else None
         return mtc(color=color, depth=depth, target_xy=target, mass=state[S.MASS],
-                   g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u)
+                   g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixels)
 
     def throw_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
-        q_t = self.throw_q(self.policy.mtc, batch["state"])
         a = batch["action"]
-        q_sa = q_at(q_t, a)
+        q_all = self.throw_q(self.policy.mtc, batch["state"], a[:, :2])  # (B, K) at the grasp pixels
+        q_sa = q_all.gather(1, a[:, 2:3]).squeeze(1)
         with torch.no_grad():
             y = batch["reward"].clone()
             if self.config.gamma_throw > 0:  # a throw agent that looks past its own throw
                 s_next = batch["next_state"]
                 k = self.policy.config.compensation_bins
-                online = self.throw_q(self.policy.mtc, s_next)
-                target = self.throw_q(self.target_mtc, s_next)
                 # the next grasp pixel is not known here: value the next state at the same pixel
+                online = self.throw_q(self.policy.mtc, s_next, a[:, :2])
+                target = self.throw_q(self.target_mtc, s_next, a[:, :2])
                 y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_throw,
-                                      q_over_channels(online, a).reshape(-1, k),
-                                      q_over_channels(target, a).reshape(-1, k))
+                                      online.reshape(-1, k), target.reshape(-1, k))
         counterfactual = (batch.get("complementary_info") or {}).get("counterfactual_reward")
         if counterfactual is not None and self.config.gamma_throw == 0:
             # Every compensation has its target where the throw's k-bar gives one: supervise all
             # K channels at the grasp pixel; rows without fall back to the executed channel.
             known = torch.isfinite(counterfactual).all(dim=1)
-            q_all = q_over_channels(q_t, a)
             y_all = torch.where(known[:, None], counterfactual.nan_to_num(0.0), y[:, None])
             weight = torch.where(known[:, None], torch.ones_like(q_all),
                                  F.one_hot(a[:, 2], q_all.shape[1]).to(q_all.dtype))
@@ -259,7 +258,7 @@ class DoubleDQN(RLAlgorithm):
         loss = td_loss(q_sa, y, self.config)
         info = {"throw_loss": loss.item(), "throw_q": q_sa.detach().mean().item()}
         if self.config.cql_alpha > 0:  # over the K compensations at the grasp pixel
-            gap = conservative_gap(q_over_channels(q_t, a), q_sa)
+            gap = conservative_gap(q_all, q_sa)
             loss = loss + self.config.cql_alpha * gap
             info["throw_cql_gap"] = gap.item()
         return loss, info
@@ -279,12 +278,14 @@ class DoubleDQN(RLAlgorithm):
         batches = next(batch_iterator)
         stats = TrainingStats()
         if batches.get("grasp") is not None:
-            loss, info = self.grasp_loss(batches["grasp"])
+            with self.policy.autocast():  # the policy's precision (losses come out in float32)
+                loss, info = self.grasp_loss(batches["grasp"])
             stats.grad_norms["grasp"] = self._step("grasp", loss, self.policy.gnet.parameters())
             stats.losses.update({"grasp_loss": info.pop("grasp_loss")})
             stats.extra.update(info)
         if batches.get("throw") is not None and self.policy.mtc is not None:
-            loss, info = self.throw_loss(batches["throw"])
+            with self.policy.autocast():
+                loss, info = self.throw_loss(batches["throw"])
             stats.grad_norms["throw"] = self._step("throw", loss, self.policy.mtc.parameters())
             stats.losses.update({"throw_loss": info.pop("throw_loss")})
             stats.extra.update(info)

@@ -139,12 +139,6 @@ def q_at(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     return q[b, action[:, 2], action[:, 1], action[:, 0]]
 
 
-def q_over_channels(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-    """Every channel's Q (B, channels) at each action's pixel."""
-    b = torch.arange(q.shape[0], device=q.device)
-    return q[b, :, action[:, 1], action[:, 0]]
-
-
 class AgentBuffers:
     """An attempt store with its grasp and throw transitions (one per data source)."""
 

@@ -64,14 +64,17 @@ class HeightmapEncoder(nn.Module):
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
 
     def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
-        """color (B, 3, H, W) in [0, 1]; depth (B, 1, H, W) in metres -> (B, C, H/32, W/32)."""
+        """color (B, 3, H, W) in [0, 1]; depth (B, 1, H, W) in metres -> (B, C, H/32, W/32).
+        The trunks compute in the format their weights are held in (a frozen encoder may hold
+        bfloat16: utils/precision.py); the features come back in the input's."""
+        dtype, held = color.dtype, self.color[0].weight.dtype
         color = (color - self.mean) / self.std
         depth = (depth / self.depth_scale - 0.5).expand(-1, 3, -1, -1)
         if color.shape[-1] != self.resolution:  # a CPU preset may run the trunks smaller
             size = (self.resolution, self.resolution)
             color = torch.nn.functional.interpolate(color, size=size, mode="bilinear", align_corners=False)
             depth = torch.nn.functional.interpolate(depth, size=size, mode="bilinear", align_corners=False)
-        return torch.cat([self.color(color), self.depth(depth)], dim=1)
+        return torch.cat([self.color(color.to(held)), self.depth(depth.to(held))], dim=1).to(dtype)
 
 
 def upsampling_decoder(in_channels: int, out_channels: int, widths=(256, 128, 64, 32, 16)) -> nn.Sequential:

@@ -9,6 +9,7 @@ from pathlib import Path
 from cgtl_lr.policies.base import GraspThrowPolicy
 from cgtl_lr.policies.scripted import MAX_SPEED_NOISE, THROW_REFERENCES, HeuristicPolicy, RandomPolicy
 from cgtl_lr.sim.config import GraspConfig
+from cgtl_lr.utils.precision import check_precision
 
 SCRIPTED = {"heuristic": HeuristicPolicy, "random": RandomPolicy}
 
@@ -20,6 +21,9 @@ class PolicyChoice:
     type: str = "heuristic"  # heuristic | random (no training), or the type of a trained one
     path: str | None = None  # a trained policy checkpoint (save_pretrained directory)
     device: str = "cpu"
+    # A trained policy's arithmetic, overriding its checkpoint's: auto | fp32 | bf16
+    # (cgtl_lr/utils/precision.py; auto = bfloat16 where the device has it natively)
+    precision: str | None = None
     # The heuristic's grasp exploration, for recording data to learn grasps from (shares of
     # attempts; scripted.HeuristicPolicy): a random pixel of the object and a random rotation,
     # a random rotation at its usual pixel, and extra pixel jitter around the object's middle.
@@ -35,6 +39,8 @@ class PolicyChoice:
 
     def validate(self) -> None:
         """The throw flags' values, before anything is recorded or evaluated."""
+        if self.precision is not None:
+            check_precision(self.precision, "policy.precision")
         if not (isinstance(self.speed_noise, (int, float)) and 0.0 <= self.speed_noise <= MAX_SPEED_NOISE):
             raise ValueError(f"policy.speed_noise: expected a half-width in m/s in [0, "
                              f"{MAX_SPEED_NOISE:g}], got {self.speed_noise!r}")
@@ -63,7 +69,7 @@ def make_policy(choice: PolicyChoice | None = None, *, seed: int | None = None,
     choice = choice or PolicyChoice()
     choice.validate()
     if choice.path:
-        return load_trained_policy(choice.path, device=choice.device)
+        return load_trained_policy(choice.path, device=choice.device, precision=choice.precision)
     policy_type = choice.type
     if policy_type == "heuristic":
         return HeuristicPolicy(rotations=rotations, seed=seed, explore_random=choice.explore_random,
@@ -94,8 +100,9 @@ def load_throw_reference(choice: PolicyChoice):
     return LearnedThrowReference(are_net)
 
 
-def load_trained_policy(path: str | Path, device: str = "cpu") -> GraspThrowPolicy:
-    """A policy saved with `save_pretrained` (a directory holding config.json and weights)."""
+def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | None = None) -> GraspThrowPolicy:
+    """A policy saved with `save_pretrained` (a directory holding config.json and weights);
+    `precision` (auto | fp32 | bf16) overrides the checkpoint's where its config has one."""
     path = Path(path)
     config_file = path / "config.json"
     if not config_file.is_file():
@@ -105,7 +112,14 @@ def load_trained_policy(path: str | Path, device: str = "cpu") -> GraspThrowPoli
     if policy_type not in classes:
         raise ValueError(f"policy.path: {config_file} has type {policy_type!r}; known trained "
                          f"policy types: {sorted(classes)}")
-    policy = classes[policy_type].from_pretrained(str(path))
+    cls = classes[policy_type]
+    config = None
+    if precision is not None and hasattr(cls.config_class, "precision"):
+        from lerobot.configs.policies import PreTrainedConfig
+
+        config = PreTrainedConfig.from_pretrained(str(path))
+        config.precision = precision
+    policy = cls.from_pretrained(str(path), config=config)
     policy.to(device)
     policy.eval()
     return policy

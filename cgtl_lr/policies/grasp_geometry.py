@@ -43,7 +43,8 @@ def rotation_grids(rotations: int, height: int, width: int, inverse: bool = Fals
 
 @functools.lru_cache(maxsize=32)
 def _cached_grids(rotations: int, height: int, width: int, inverse: bool, device: str) -> Tensor:
-    with torch.inference_mode(False), torch.no_grad():  # usable under autograd as well
+    # usable under autograd as well, and float32 under any autocast (a cached constant)
+    with torch.inference_mode(False), torch.no_grad(), torch.autocast(torch.device(device).type, enabled=False):
         angles = torch.arange(rotations, device=device, dtype=torch.float32) * (math.pi / rotations)
         return F.affine_grid(rotation_thetas(-angles if inverse else angles), (rotations, 1, height, width),
                              align_corners=False)

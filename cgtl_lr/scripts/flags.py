@@ -204,9 +204,25 @@ def _where(argv: list[str], key_path: Sequence[str]) -> tuple[str, Any]:
     return f"--{dotted}", _MISSING
 
 
+def _config_check(exc: BaseException) -> ValueError | None:
+    """The ValueError a config's own check (`__post_init__`) raised under a decoding error."""
+    cause = exc.__cause__ or exc.__context__
+    while cause is not None:
+        if isinstance(cause, ValueError) and not isinstance(cause, (DecodingError, DraccusException)):
+            return cause
+        cause = cause.__cause__ or cause.__context__
+    return None
+
+
 def _decoding_message(config_class: type, argv: list[str], exc: DecodingError) -> str:
     key_path = list(exc.key_path)
     where, value = _where(argv, key_path)
+    check = _config_check(exc)
+    if check is not None:  # e.g. "precision: expected one of [...]" from CGTLConfig, at --policy
+        text = str(check).splitlines()[0]
+        field, sep, rest = text.partition(": ")
+        if sep and re.fullmatch(r"[A-Za-z_][\w.]*", field):  # (not a value's own conversion error)
+            return f"{_where(argv, [*key_path, *field.split('.')])[0]}: {rest}"
     unknown = re.match(r"The fields? (.+?) (?:are|is) not valid for (\w+)", exc.message)
     if unknown:
         names = unknown.group(1).replace("`", "")

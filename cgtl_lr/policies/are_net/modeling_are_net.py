@@ -94,7 +94,7 @@ class AreNetPolicy(PreTrainedPolicy):
         """The ARC-map from already computed image features k_u (shared with MTC-Net)."""
         k_m = (mass.reshape(-1, 1, 1, 1) / self.config.mass_scale).expand(-1, 1, *k_u.shape[-2:])
         fused = self.fusion(torch.cat([k_u, k_m], dim=1))
-        logits = self.decoder(fused)
+        logits = self.decoder(fused).float()  # (k in float32 under a bfloat16 autocast too)
         if self.mass_head is not None:
             logits = logits + self.mass_head(mass.reshape(-1, 1) / self.config.mass_scale).view(-1, 1, 1, 1)
         if logits.shape[-2:] != tuple(size):

@@ -18,6 +18,7 @@ from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.rewards import RewardConfig
 from cgtl_lr.policies.config_common import SingleStepAdamPolicy
 from cgtl_lr.sim.config import BinConfig, GraspConfig
+from cgtl_lr.utils.precision import check_precision
 
 REFERENCES = ("ltr", "ipe", "none")
 
@@ -55,6 +56,10 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     compensation_range: float = 0.5
     speed_range: tuple[float, float] = (0.6, 2.4)  # m/s: the bins with reference none (v = v_c)
     mtc_uses_mass: bool = True
+    # The mass also reaches Q_t directly (ours): a small MLP of log m adds one value per
+    # compensation, zero at the start. Through the tiled mass channel alone MTC-Net gave every
+    # object the same Q_t curve (the population's mean) after 1,500 + 600 updates.
+    mtc_mass_shortcut: bool = True
     mtc_uses_grasp_affordance: bool = True  # Q_g into MTC-Net
     mtc_uses_are_features: bool = True  # ARE-Net's image features k_u into MTC-Net
     shared_encoders: bool = True  # MTC-Net reuses G-Net's (frozen) encoders; False: CGTL-I
@@ -78,6 +83,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     lr_decay: float = 0.9995  # per update
     grad_clip_norm: float = 1.0
     device: str | None = "cpu"  # cuda on a GPU machine
+    # The networks' arithmetic: auto = bfloat16 where the device has it natively (AMX-BF16 CPUs,
+    # CUDA), else float32; fp32 | bf16 to force one (cgtl_lr/utils/precision.py)
+    precision: str = "auto"
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {"VISUAL": NormalizationMode.IDENTITY,
@@ -92,6 +100,7 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
                              "(compensation: true) to choose the speed")
         if self.grasp_candidates not in ("clear", "all"):
             raise ValueError(f"grasp_candidates: expected 'clear' or 'all', got {self.grasp_candidates!r}")
+        check_precision(self.precision, "precision")
         if self.compensation_bins < 2:
             raise ValueError(f"compensation_bins: expected >= 2, got {self.compensation_bins}")
         if not self.input_features:

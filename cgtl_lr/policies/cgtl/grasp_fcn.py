@@ -134,8 +134,9 @@ class RotatedGraspNet(nn.Module):
         back = rotation_grids(r, h, w, inverse=True, device=depth.device)
         # grid_sample's zero padding would read "logit 0" outside the rotated view: pad with
         # a very low logit instead (a grasp the network never saw is no grasp)
+        # (in float32: under bfloat16 autocast, Q_g keeps the resolution an argmax needs)
         low = -20.0
-        q = F.grid_sample(out - low, back.repeat(b, 1, 1, 1), mode="bilinear", padding_mode="zeros",
+        q = F.grid_sample(out.float() - low, back.repeat(b, 1, 1, 1), mode="bilinear", padding_mode="zeros",
                           align_corners=False) + low
         return q.view(b, r, h, w), features.view(b, r, *features.shape[1:])[:, 0]
 
@@ -160,7 +161,7 @@ class RotatedGraspNet(nn.Module):
         crops = self.resample(self.inputs(color, depth), grid)
         out, _ = self.fcn(crops, target_xy)
         c = self.patch // 2
-        return out[:, 0, c, c]
+        return out[:, 0, c, c].float()
 
     def q_at(self, color: Tensor, depth: Tensor, target_xy: Tensor, action: Tensor) -> Tensor:
         """Q of executed grasps, action (B, 3) = (u, v, rotation)."""

@@ -19,6 +19,7 @@ from cgtl_lr.policies.grasp_geometry import clear_grasps
 from cgtl_lr.policies.image_filters import gaussian_blur2d
 from cgtl_lr.policies.ltr import LearnedThrowReference
 from cgtl_lr.sim.config import BinConfig, GraspConfig, GripperConfig
+from cgtl_lr.utils.precision import autocast, compute_dtype
 
 
 class FailureMemory:
@@ -113,6 +114,11 @@ class CGTLPolicy(PreTrainedPolicy):
                                                      encoder_resolution=config.are_encoder_resolution))
             for p in self.are_net.parameters():
                 p.requires_grad_(False)
+            dtype = compute_dtype(config.precision, config.device)
+            if dtype != torch.float32:
+                # Frozen, so its trunks may hold the weights in the format they compute in:
+                # autocast would cast the same 22 M weights at every call (8 ms a decision).
+                self.are_net.encoder.to(dtype)
             self.ltr = LearnedThrowReference(self.are_net)
         are_channels = self.are_net.encoder.out_channels if self.are_net is not None else 0
         grasp_channels = getattr(self.gnet, "feature_channels", None) or self.gnet.image_encoder.out_channels
@@ -129,6 +135,11 @@ class CGTLPolicy(PreTrainedPolicy):
         self.memory = FailureMemory()  # grasps that failed in the scene as it is (no_repeat)
 
     # ---------------------------------------------------------------- the two Q-networks
+    def autocast(self):
+        """The networks' arithmetic (`precision`): bfloat16 autocast where native, else none."""
+        device = next(self.parameters()).device
+        return autocast(compute_dtype(self.config.precision, device), device)
+
     def grasp_q(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         return self.gnet(color, depth, target_xy)
 
@@ -143,8 +154,9 @@ class CGTLPolicy(PreTrainedPolicy):
         if self.config.mtc_uses_are_features:
             with torch.no_grad():
                 k_u = self.are_net.image_features(color, depth)
-        return self.mtc(color=color, depth=depth, target_xy=target_xy, mass=mass,
-                        g_u=g_u.detach(), g_p=None if g_p is None else g_p.detach(), q_g=q_g.detach(), k_u=k_u)
+        with self.autocast():
+            return self.mtc(color=color, depth=depth, target_xy=target_xy, mass=mass, g_u=g_u.detach(),
+                            g_p=None if g_p is None else g_p.detach(), q_g=q_g.detach(), k_u=k_u)
 
     def grasp_mask(self, depth: Tensor) -> Tensor:
         """Pixels the grasp agent may choose: the bin's contents, not its empty floor."""
@@ -175,11 +187,13 @@ class CGTLPolicy(PreTrainedPolicy):
             color, depth, target, _ = _to_tensors(observation, device)
             out = {"color": color, "depth": depth, "target": target}
             if self.are_net is not None:
-                out["k_u"] = self.are_net.image_features(color, depth)
+                with self.autocast():  # (kept in float32: every consumer may read it)
+                    out["k_u"] = self.are_net.image_features(color, depth).float()
             self._cache = (key, out)
         out = self._cache[1]
         if grasp and "q_g" not in out:
-            out["q_g"], out["g_u"], out["g_p"] = self.gnet(out["color"], out["depth"], out["target"])
+            with self.autocast():
+                out["q_g"], out["g_u"], out["g_p"] = self.gnet(out["color"], out["depth"], out["target"])
         return out
 
     def train(self, mode: bool = True):
@@ -253,8 +267,9 @@ class CGTLPolicy(PreTrainedPolicy):
             return ideal
         mass = float(np.asarray(observation.get("mass", [0.0])).reshape(-1)[0])
         out = self._observe(observation, grasp=False)
-        ref = self.ltr.reference(observation, mass, grasp.pixel, geometry, observation.get("grasp_mask"),
-                                 features=out["k_u"])
+        with self.autocast():
+            ref = self.ltr.reference(observation, mass, grasp.pixel, geometry, observation.get("grasp_mask"),
+                                     features=out["k_u"])
         return ref.speed if np.isfinite(ref.speed) else ideal
 
     @torch.inference_mode()
@@ -274,10 +289,11 @@ class CGTLPolicy(PreTrainedPolicy):
         out = self._observe(observation)
         mass = torch.as_tensor(np.asarray(observation.get("mass", [0.0]), np.float32).reshape(-1)[:1],
                                device=out["color"].device)
-        q_t = self.mtc(color=out["color"], depth=out["depth"], target_xy=out["target"], mass=mass,
-                       g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"))
-        u, v = grasp.pixel
-        return int(torch.argmax(q_t[0, :, v, u]))
+        pixel = torch.tensor([grasp.pixel], device=mass.device)
+        with self.autocast():
+            q_t = self.mtc(color=out["color"], depth=out["depth"], target_xy=out["target"], mass=mass,
+                           g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"), at=pixel)
+        return int(torch.argmax(q_t[0]))
 
     @torch.inference_mode()
     def maps(self, observation: dict, mass: float) -> dict[str, np.ndarray]:
@@ -291,8 +307,9 @@ class CGTLPolicy(PreTrainedPolicy):
             arc = self.are_net.arc_map_from_features(out["k_u"], m, out["color"].shape[-2:])
             maps["arc_map"] = arc[0, 0].float().cpu().numpy()
         if self.mtc is not None:
-            q_t = self.mtc(color=out["color"], depth=out["depth"], target_xy=out["target"], mass=m,
-                           g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"))
+            with self.autocast():
+                q_t = self.mtc(color=out["color"], depth=out["depth"], target_xy=out["target"], mass=m,
+                               g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"))
             maps["compensation"] = self.compensations[q_t[0].argmax(dim=0)].float().cpu().numpy()
         return maps
 

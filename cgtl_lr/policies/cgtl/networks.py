@@ -23,6 +23,9 @@ from cgtl_lr.policies.cgtl import configuration_cgtl as C
 from cgtl_lr.policies.cgtl.grasp_fcn import OrientedGraspFCN, RotatedGraspNet
 
 
+MASS_SCALE = 0.05  # kg: a typical object's mass (the seen set's 11-250 g), MTC-Net's unit of m
+
+
 class PositionEncoder(nn.Module):
     """p = (p_x, p_y) -> one fully connected layer to h*w values -> a 1 x h x w map G_p."""
 
@@ -71,14 +74,24 @@ class AffordanceDecoder(nn.Module):
         self.head = nn.Conv2d(32, out_channels, kernel_size=1)
         self.size = size
 
-    def forward(self, features: Tensor, depth: Tensor | None = None) -> Tensor:
+    def forward(self, features: Tensor, depth: Tensor | None = None, at: Tensor | None = None) -> Tensor:
+        """(B, C, size, size) maps; or, given pixels `at` (B, 2) = (u, v) of those maps, the
+        (B, C) values there, bilinearly read off the pre-upsampling grid exactly as the final
+        upsample would have computed them (a training step needs Q at one pixel, and the
+        full-size maps were most of its cost)."""
         x = self.up(features)
         if self.depth_shortcut:
             if depth is None:
                 raise ValueError("depth: this decoder has a depth shortcut and needs the heightmap")
             d = F.adaptive_max_pool2d(depth / self.depth_scale, x.shape[-2:])
             x = self.local(torch.cat([x, d.to(x.dtype)], dim=1))
-        return F.interpolate(self.head(x), size=(self.size, self.size), mode="bilinear", align_corners=False)
+        out = self.head(x).float()
+        if at is None:
+            return F.interpolate(out, size=(self.size, self.size), mode="bilinear", align_corners=False)
+        # upsample's source of output pixel u is (u + 1/2) in/out - 1/2, clamped to the grid:
+        # grid_sample's normalised (2u + 1)/out - 1 with border padding reads the same point
+        grid = ((2 * at.to(out.dtype) + 1) / self.size - 1).view(-1, 1, 1, 2)
+        return F.grid_sample(out, grid, mode="bilinear", padding_mode="border", align_corners=False)[:, :, 0, 0]
 
 
 class GNet(nn.Module):
@@ -147,6 +160,14 @@ class MTCNet(nn.Module):
             nn.Conv2d(c + tiled, c, kernel_size=3, padding=1), nn.ReLU(inplace=True),
             nn.Conv2d(c, c, kernel_size=3, padding=1), nn.ReLU(inplace=True))
         self.decoder = AffordanceDecoder(c, cfg.compensation_bins, cfg.image_size)
+        # the mass shortcut (`mtc_mass_shortcut`): log m -> one value per compensation, added to
+        # every pixel's Q_t; its last layer starts at zero, so a new head changes nothing
+        self.mass_head = None
+        if cfg.mtc_uses_mass and cfg.mtc_mass_shortcut:
+            self.mass_head = nn.Sequential(nn.Linear(1, 64), nn.ReLU(inplace=True), nn.Linear(64, 64),
+                                           nn.ReLU(inplace=True), nn.Linear(64, cfg.compensation_bins))
+            nn.init.zeros_(self.mass_head[-1].weight)
+            nn.init.zeros_(self.mass_head[-1].bias)
 
     def own_features(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor | None]:
         if self.position_encoder is None:  # the CPU encoder sees depth (scaled as G-Net's) and the target
@@ -155,7 +176,8 @@ class MTCNet(nn.Module):
 
     def forward(self, *, color: Tensor, depth: Tensor, target_xy: Tensor, mass: Tensor,
                 g_u: Tensor | None, g_p: Tensor | None, q_g: Tensor | None,
-                k_u: Tensor | None) -> Tensor:
+                k_u: Tensor | None, at: Tensor | None = None) -> Tensor:
+        """Q_t maps (B, K, H, W), or (B, K) at grasp pixels `at` (B, 2) = (u, v)."""
         if not self.cfg.shared_encoders:
             g_u, g_p = self.own_features(color, depth, target_xy)
         parts = [g_u] if g_p is None else [g_u, g_p]
@@ -168,9 +190,14 @@ class MTCNet(nn.Module):
         b, _, h, w = l_feat.shape
         tiles = [target_xy[:, :1], target_xy[:, 1:2]]
         if self.cfg.mtc_uses_mass:
-            tiles.append(mass.reshape(-1, 1) / 0.1)
+            tiles.append(mass.reshape(-1, 1) / (2 * MASS_SCALE))
         tiled = torch.cat(tiles, dim=1).view(b, -1, 1, 1).expand(-1, -1, h, w)
-        return self.decoder(self.fusion2(torch.cat([l_feat, tiled], dim=1)))
+        q_t = self.decoder(self.fusion2(torch.cat([l_feat, tiled.to(l_feat.dtype)], dim=1)), at=at)
+        if self.mass_head is not None:
+            log_mass = torch.log(mass.reshape(-1, 1).float().clamp(min=1e-3) / MASS_SCALE)
+            bias = self.mass_head(log_mass).float()
+            q_t = q_t + (bias if at is not None else bias[:, :, None, None])
+        return q_t
 
 
 def make_grasp_net(cfg: C.CGTLConfig) -> nn.Module:

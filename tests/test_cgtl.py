@@ -185,6 +185,31 @@ def test_replay_rewards_are_the_methods_reward_config():
     assert rewards["cgtl", 0.1] == pytest.approx((1.0 + np.exp(-0.5), np.exp(-0.5)))
 
 
+def test_online_replay_checkpoints_write_each_observation_once(tmp_path):
+    from cgtl_lr.learning.replay import AgentBuffers
+
+    def filled(n):
+        buffers = AgentBuffers(10, 224, 0, "cpu")
+        for i in range(n):
+            obs = observation(i)
+            buffers.store.add(obs["color"], obs["depth"], obs["target"], 0.01 * i, obs["grasp_mask"])
+            buffers.grasp.add(i, (i, i, 0), 1.0, -1, True)
+        return buffers
+
+    store = tmp_path / "online_replay"
+    filled(3).state(store)
+    after_5 = filled(5).state(store)  # only rows 3-4 are new
+    assert sorted(p.name for p in store.glob("*.npz")) == ["rows-0000000-0000003.npz", "rows-0000003-0000005.npz"]
+    filled(7).state(store)  # a later session, then a crash before its checkpoint was kept
+    back = AgentBuffers(10, 224, 0, "cpu")
+    back.load_state(after_5, store)  # the kept checkpoint counts 5 rows
+    reference = filled(5)
+    assert back.store.size == 5 and len(back.grasp) == 5
+    for k in ("color", "depth", "mass", "mask"):
+        assert np.array_equal(getattr(back.store, k)[:5], getattr(reference.store, k)[:5]), k
+    assert sorted(p.name for p in store.glob("*.npz")) == ["rows-0000000-0000003.npz", "rows-0000003-0000005.npz"]
+
+
 def test_compensation_index_maps_recorded_speeds_to_bins():
     cfg = METHOD_CONFIGS["cgtl"](**SMALL)  # 21 bins over +-0.5 m/s, 0.05 apart
     assert compensation_index(cfg, 1.10, 1.00) == 12  # v_c = +0.10

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +31,7 @@ from lerobot.configs.policies import PreTrainedConfig
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
-from cgtl_lr.learning.checkpoints import load_training_state, save_checkpoint, set_rng_state
+from cgtl_lr.learning.checkpoints import load_training_state, online_store_dir, save_checkpoint, set_rng_state
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
 from cgtl_lr.learning.logs import RoundLog, TrainLogger
 from cgtl_lr.learning.counterfactual import counterfactual_rewards
@@ -254,6 +255,8 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     else:
         policy = cls(policy_cfg)
         prepare_are_net(cfg, policy, out)
+        # a fresh run's checkpoints start again: an earlier run's online replay chunks go
+        shutil.rmtree(online_store_dir(out), ignore_errors=True)
     policy.to(device)
     policy.reset(cfg.seed)
     algo = DoubleDQN(policy, cfg.algorithm)
@@ -274,7 +277,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
         algo.load_training_state(state["algorithm"])
         progress = state["progress"]
         if "online" in state:
-            online.load_state(state["online"])
+            online.load_state(state["online"], online_store_dir(out))
         set_rng_state(state["rng"], policy, [offline, online])
         print(f"resuming from {ckpt_dir}: {progress['offline_steps']} offline updates, "
               f"{progress['online_sessions']} online sessions")

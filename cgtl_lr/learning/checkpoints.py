@@ -36,13 +36,18 @@ def save_checkpoint(out: Path, policy, algo, progress: dict, buffers: list[Agent
         shutil.rmtree(tmp)
     policy.save_pretrained(tmp)
     state = {"algorithm": algo.training_state(), "progress": progress, "rng": rng_state(policy, buffers)}
-    if online is not None:
-        state["online"] = online.state()
+    if online is not None:  # its observations: append-only chunks beside `last` (written once)
+        state["online"] = online.state(online_store_dir(out))
     torch.save(state, tmp / "training_state.pt")
     if ckpt.exists():
         shutil.rmtree(ckpt)
     tmp.rename(ckpt)
     return ckpt
+
+
+def online_store_dir(out: Path) -> Path:
+    """Where a run keeps its online replay's observations (`AgentBuffers.state`)."""
+    return out / "checkpoints" / "online_replay"
 
 
 def load_training_state(ckpt: Path) -> dict:

@@ -9,6 +9,8 @@ the transitions that use it as state or next state, and return batches in lerobo
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import torch
 
@@ -17,6 +19,18 @@ from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performan
 from cgtl_lr.rollout.attempt import Attempt
 
 DEPTH_UNIT = 1e-4  # m per stored depth level (uint16: 0 - 6.5 m)
+STORE_FIELDS = ("color", "depth", "target", "mass", "mask")
+
+
+def _store_chunks(store_dir: Path | None) -> list[tuple[Path, int]]:
+    """The chunk files of a store (`AgentBuffers.state`), in row order, with their row counts."""
+    if store_dir is None or not store_dir.is_dir():
+        return []
+    chunks = []
+    for path in sorted(store_dir.glob("rows-*-*.npz")):
+        start, end = (int(x) for x in path.stem.split("-")[1:])
+        chunks.append((path, end - start))
+    return chunks
 
 
 class AttemptStore:
@@ -174,21 +188,51 @@ class AgentBuffers:
             self.throw.add(i, (u, v, channel), r_t if compensation >= 0 else float(counterfactual[channel]),
                            -1, True, counterfactual)
 
-    def state(self) -> dict:
-        """Everything that restores these buffers' contents exactly."""
+    def state(self, store_dir: Path | None = None) -> dict:
+        """Everything that restores these buffers' contents exactly. With `store_dir`, the
+        stored observations (250 kB an attempt, never changed once added) go there as
+        append-only chunk files, only the rows not written before, and the state holds their
+        count: a checkpoint after every online session then writes each attempt once, not the
+        whole buffer again (which grew to 0.5 GB and seconds a session in an hour's run)."""
         s, g, t = self.store, self.grasp, self.throw
         rows = ("state", "next_state", "action", "reward", "done")
         throw_rows = rows + (("counterfactual",) if t.counterfactual is not None else ())
-        return {"store": {k: getattr(s, k)[:s.size].copy() for k in ("color", "depth", "target", "mass", "mask")},
-                "grasp": {k: getattr(g, k)[:g.size].copy() for k in rows},
-                "throw": {k: getattr(t, k)[:t.size].copy() for k in throw_rows},
-                "last_grasp_row": self.last_grasp_row}
+        out = {"grasp": {k: getattr(g, k)[:g.size].copy() for k in rows},
+               "throw": {k: getattr(t, k)[:t.size].copy() for k in throw_rows},
+               "last_grasp_row": self.last_grasp_row}
+        if store_dir is None:
+            out["store"] = {k: getattr(s, k)[:s.size].copy() for k in STORE_FIELDS}
+            return out
+        store_dir.mkdir(parents=True, exist_ok=True)
+        start = sum(n for _, n in _store_chunks(store_dir))
+        if s.size > start:
+            tmp = store_dir / f".rows-{start:07d}.npz"
+            np.savez(tmp, **{k: getattr(s, k)[start:s.size] for k in STORE_FIELDS})
+            tmp.rename(store_dir / f"rows-{start:07d}-{s.size:07d}.npz")
+        out["store_rows"] = s.size
+        return out
 
-    def load_state(self, saved: dict) -> None:
+    def load_state(self, saved: dict, store_dir: Path | None = None) -> None:
         s = self.store
-        for k, v in saved["store"].items():
-            getattr(s, k)[:len(v)] = v
-        s.size = len(saved["store"]["mass"])
+        if "store" in saved:
+            for k, v in saved["store"].items():
+                getattr(s, k)[:len(v)] = v
+            s.size = len(saved["store"]["mass"])
+        else:  # chunk files: the rows the checkpoint counts (later ones are from after it)
+            n = saved["store_rows"]
+            for path, _ in _store_chunks(store_dir):
+                start, end = (int(x) for x in path.stem.split("-")[1:])
+                if start >= n:
+                    path.unlink()
+                    continue
+                with np.load(path) as chunk:
+                    for k in STORE_FIELDS:
+                        getattr(s, k)[start:min(end, n)] = chunk[k][:min(end, n) - start]
+                if end > n:  # written after the checkpoint too: keep only what it counts
+                    path.unlink()
+                    np.savez(store_dir / f".rows-{start:07d}.npz", **{k: getattr(s, k)[start:n] for k in STORE_FIELDS})
+                    (store_dir / f".rows-{start:07d}.npz").rename(store_dir / f"rows-{start:07d}-{n:07d}.npz")
+            s.size = n
         for name in ("grasp", "throw"):
             buf = getattr(self, name)
             for k, v in saved[name].items():

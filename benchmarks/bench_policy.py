@@ -31,7 +31,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig  # noqa: E402
-from cgtl_lr.learning.replay import AttemptStore, TransitionBuffer  # noqa: E402
+from cgtl_lr.learning.replay import ARE_FEATURES, AgentBuffers, AttemptStore  # noqa: E402
 from cgtl_lr.physics import release_speed_with_reason  # noqa: E402
 from cgtl_lr.policies.cgtl import METHOD_CONFIGS, POLICY_CLASSES  # noqa: E402
 from cgtl_lr.utils.precision import PRECISIONS, compute_dtype  # noqa: E402
@@ -42,6 +42,7 @@ TARGET_SAMPLES_PER_S = 200.0
 TARGET_REPLAY_GB = 4.0
 SIZE = 224
 GEOMETRY = {"distance": 0.62, "height": -0.42, "elevation": np.pi / 4}
+ARE_FEATURE_SHAPE = (1024, 4, 4)  # ResNet-18 ARE-Net at 112 px: two trunks of 512 channels
 
 
 def random_observation(rng: np.random.Generator) -> dict:
@@ -106,16 +107,20 @@ def bench_decision(policy, repeats: int, rng) -> dict:
 
 
 def bench_training(policy, updates: int, rng) -> dict:
-    store = AttemptStore(64, SIZE)
-    grasp, throw = TransitionBuffer(store, 64, 0), TransitionBuffer(store, 64, 1)
+    device = next(policy.parameters()).device
+    buffers = AgentBuffers(64, SIZE, 0, device)
+    store, grasp, throw = buffers.store, buffers.grasp, buffers.throw
     for i in range(64):
         obs = random_observation(rng)
         store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
         grasp.add(i, (100, 100, int(rng.integers(18))), float(rng.random() < 0.5), i + 1 if i < 63 else -1, False)
         throw.add(i, (100, 100, int(rng.integers(policy.config.compensation_bins))), float(rng.random()), -1, True)
-    device = next(policy.parameters()).device
     algo = DoubleDQN(policy, DoubleDQNConfig())
     cfg = algo.config
+    for agent, buffer in (("grasp", grasp), ("throw", throw)):  # as cgtl-train samples them
+        buffer.next_states, buffer.state_keys = algo.bootstraps(agent), algo.state_keys(agent)
+    if ARE_FEATURES in algo.state_keys("throw"):  # stored once an attempt, as cgtl-train does
+        buffers.fill_features(algo.are_features)
 
     def batches():
         while True:
@@ -141,9 +146,11 @@ def bench_replay(attempts: int, rng) -> dict:
     rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6  # GB (ru_maxrss in kB)
     store = AttemptStore(attempts, SIZE)
     obs = random_observation(rng)
+    store.features = np.zeros((attempts, *ARE_FEATURE_SHAPE), np.int16)  # ARE-Net's k_u, as CGTL stores them
     start = time.perf_counter()
-    for _ in range(attempts):
+    for i in range(attempts):
         store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+        store.features[i] = 1
     fill = time.perf_counter() - start
     rss_after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
     return {"bytes": store.nbytes, "per_attempt": store.nbytes / attempts, "rss_growth_gb": rss_after - rss_before,

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performance
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef
 from cgtl_lr.learning.cgtl_training import CGTLTrainConfig, OnlineConfig, compensation_index, train_cgtl
@@ -248,6 +249,77 @@ def test_a_decoder_read_at_pixels_gives_its_full_map_there():
     expected = full[torch.arange(4), :, pixels[:, 1], pixels[:, 0]]
     assert at.shape == (4, 5)
     torch.testing.assert_close(at, expected, atol=1e-5, rtol=1e-5)
+
+
+def test_mtc_net_read_at_pixels_gives_its_full_map_there():
+    """Read at grasp pixels, MTC-Net computes on a window of its grid around each: the same
+    values as its whole map, at the map's corners and edges too."""
+    policy = small_policy("cgtl", precision="fp32")
+    torch.manual_seed(3)
+    with torch.no_grad():
+        for p in policy.mtc.parameters():
+            p.add_(0.05 * torch.randn_like(p))  # not the initial weights (the mass head starts at 0)
+    n = 6
+    color, depth = torch.rand(n, 3, 224, 224), torch.rand(n, 1, 224, 224) * 0.06
+    target, mass = torch.randn(n, 2), torch.rand(n) * 0.2
+    pixels = torch.tensor([[0, 0], [223, 223], [5, 200], [112, 100], [60, 30], [217, 3]])
+    with torch.no_grad():
+        q_g, g_u, g_p = policy.gnet(color, depth, target)
+        k_u = policy.are_net.image_features(color, depth).float()
+        inputs = dict(color=color, depth=depth, target_xy=target, mass=mass, g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u)
+        full, at = policy.mtc(**inputs), policy.mtc(**inputs, at=pixels)
+        assert policy.mtc.read_windows(pixels, g_u.shape[-1], 224, policy.mtc.FUSION_REACH) is not None  # windowed
+    torch.testing.assert_close(at, full[torch.arange(n), :, pixels[:, 1], pixels[:, 0]], atol=1e-5, rtol=1e-5)
+    assert float(full.std()) > 1e-3
+
+
+def test_throw_updates_read_the_are_features_stored_once_a_state():
+    from cgtl_lr.learning.replay import ARE_FEATURES, AgentBuffers
+
+    policy = small_policy("cgtl")
+    algo = DoubleDQN(policy, DoubleDQNConfig())
+    buffers = AgentBuffers(3, 224, 0, "cpu")
+    for seed in range(3):
+        obs = observation(seed)
+        buffers.store.add(obs["color"], obs["depth"], obs["target"], 0.05 * (seed + 1), obs["grasp_mask"])
+        buffers.throw.add(seed, (100 + seed, 110, seed), 0.5, -1, True)
+    assert ARE_FEATURES in algo.state_keys("throw")
+    buffers.fill_features(algo.are_features)
+    buffers.throw.state_keys = algo.state_keys("throw")
+    batch = buffers.throw.batch(np.array([2, 0, 1]))
+    stored = batch["state"][ARE_FEATURES]
+    computed = {k: v for k, v in batch["state"].items() if k != ARE_FEATURES}
+    with torch.no_grad(), policy.autocast():
+        live = algo.are_features(computed[S.COLOR], computed[S.DEPTH])
+        q_stored = algo.throw_q(policy.mtc, batch["state"], batch["action"][:, :2])
+        q_live = algo.throw_q(policy.mtc, computed, batch["action"][:, :2])
+    # bfloat16 bits: exact where the features are computed in bfloat16, else to its rounding
+    torch.testing.assert_close(stored, live, rtol=1e-2, atol=1e-2 * float(live.abs().max()))
+    torch.testing.assert_close(q_stored, q_live, rtol=2e-2, atol=2e-2 * float(q_live.abs().max()))
+    assert float((stored[0] - stored[1]).abs().max()) > 0  # each state its own
+
+
+def test_a_buffer_that_does_not_bootstrap_leaves_next_states_out():
+    from lerobot.rl.data_sources.data_mixer import OnlineOfflineMixer
+
+    store = AttemptStore(4, 224)
+    obs = observation(0)
+    buffers = [TransitionBuffer(store, 4, seed) for seed in (0, 1)]
+    for i in range(2):
+        store.add(obs["color"], obs["depth"], obs["target"], 0.05, obs["grasp_mask"])
+        for b in buffers:
+            b.add(i, (10, 20, 3), 1.0, 1 - i, i == 1)
+    assert set(buffers[0].sample(2)["next_state"]) >= {S.COLOR, S.DEPTH}
+    for b in buffers:
+        b.next_states = False
+    mixed = OnlineOfflineMixer(buffers[0], buffers[1], online_ratio=0.5).sample(4)
+    assert mixed["next_state"] == {} and mixed["state"][S.DEPTH].shape == (4, 1, 224, 224)
+    algo = DoubleDQN(small_policy("g_ipe"), DoubleDQNConfig())
+    assert algo.bootstraps("grasp") is False
+    assert S.COLOR not in algo.state_keys("grasp") and S.COLOR in algo.state_keys("throw")  # depth-only fcn
+    buffers[0].state_keys = algo.state_keys("grasp")
+    assert set(buffers[0].sample(2)["state"]) == set(algo.state_keys("grasp"))
+    assert DoubleDQN(small_policy("g_ipe"), DoubleDQNConfig(gamma_grasp=0.5, grasp_loss="huber")).bootstraps("grasp")
 
 
 def test_bfloat16_decisions_follow_the_float32_ones():

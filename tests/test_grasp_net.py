@@ -53,6 +53,20 @@ def test_patch_q_is_the_map_q_at_the_grasp():
             assert float(at) == pytest.approx(float(q[0, r, v, u]), abs=0.03), (u, v, r)
 
 
+@pytest.mark.parametrize("training", [True, False])
+def test_a_layer_given_two_inputs_convolves_their_concatenation(training):
+    from cgtl_lr.policies.cgtl.grasp_fcn import conv
+
+    torch.manual_seed(2)
+    layer = conv(12, 8).train(training)
+    with torch.no_grad():
+        layer[1].running_mean.uniform_(-0.5, 0.5)
+        layer[1].running_var.uniform_(0.5, 2.0)
+    a, b = torch.randn(3, 5, 20, 20), torch.randn(3, 7, 20, 20)
+    with torch.set_grad_enabled(training):
+        torch.testing.assert_close(layer(a, b), layer(torch.cat([a, b], dim=1)), atol=1e-5, rtol=1e-5)
+
+
 def grasp_batch(n: int = 16):
     """n grasp transitions on box scenes: successes in the middle of a box, failures on the floor."""
     from cgtl_lr.datasets import schema as S

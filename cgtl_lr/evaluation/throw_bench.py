@@ -53,6 +53,7 @@ class GraspRecord:
     hits: dict = field(default_factory=dict)  # reference -> hit
     sweep_speeds: list = field(default_factory=list)
     sweep_hits: list = field(default_factory=list)
+    throw_values: list = field(default_factory=list)  # MTC-Net's Q_t (K,) at the grasp, ltr_mtc only
     touchdown_errors: list = field(default_factory=list)  # m, per throw with a box first contact
     label_k_errors: list = field(default_factory=list)  # N s/m, same throws
 
@@ -120,6 +121,8 @@ def _throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl) -> GraspRe
         cgtl.reset(cfg.seed)
         speeds["ltr_mtc"] = float(cgtl.choose_throw(observation, choice, geo).speed)
     record = GraspRecord(grasp.truth.get("object_name", ""), mass, compartment, ideal)
+    if cgtl is not None:
+        record.throw_values = [float(q) for q in cgtl.throw_values(observation, choice)]
     snapshot = sim.snapshot()
 
     def throw(speed: float) -> bool:
@@ -175,7 +178,7 @@ def summarize(records: list[GraspRecord], cfg: ThrowBenchConfig, has_ltr: bool, 
         "per_grasp": [{"object": r.object_name, "mass": r.mass, "target": r.target_compartment,
                        "ideal_speed": r.ideal_speed, "speeds": r.speeds, "hits": r.hits,
                        "window": hit_window(r), "sweep_speeds": r.sweep_speeds,
-                       "sweep_hits": r.sweep_hits} for r in records],
+                       "sweep_hits": r.sweep_hits, "throw_values": r.throw_values} for r in records],
     }
     per_object: dict = {}
     for r in records:

@@ -35,7 +35,7 @@ from cgtl_lr.learning.checkpoints import load_training_state, online_store_dir, 
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
 from cgtl_lr.learning.logs import RoundLog, TrainLogger
 from cgtl_lr.learning.counterfactual import counterfactual_rewards
-from cgtl_lr.learning.replay import AgentBuffers
+from cgtl_lr.learning.replay import ARE_FEATURES, AgentBuffers
 from cgtl_lr.recorders.frames import frame_to_attempt
 from cgtl_lr.rollout.attempt import Attempt
 from cgtl_lr.sim.config import SceneConfig
@@ -198,6 +198,13 @@ class MixedBatches:
                 "throw": self._sample(self.offline.throw, on.throw if on else None, True, a.batch_size)}
 
 
+def store_are_features(buffers: AgentBuffers, algo: DoubleDQN, start: int = 0) -> None:
+    """ARE-Net's features of the stored states from row `start`, where throw updates read them
+    (frozen: computed once a state, not once a sample)."""
+    if ARE_FEATURES in algo.state_keys("throw"):
+        buffers.fill_features(algo.are_features, start)
+
+
 def _device_sample(buffer):
     """Route a TransitionBuffer's sample to its device (OnlineOfflineMixer passes none)."""
     original = buffer.sample
@@ -266,10 +273,13 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     root = cfg.dataset.resolved_root()
     print(f"offline data: {root}")
     offline = offline_buffers(root, policy, cfg, device)
+    store_are_features(offline, algo)
     online = AgentBuffers(cfg.max_replay_attempts, offline.store.color.shape[1], cfg.seed + 10, device,
                           throw_channels(policy, cfg))
-    for b in (offline.grasp, offline.throw, online.grasp, online.throw):
+    for agent, b in (("grasp", offline.grasp), ("throw", offline.throw), ("grasp", online.grasp),
+                     ("throw", online.throw)):
         _device_sample(b)
+        b.next_states, b.state_keys = algo.bootstraps(agent), algo.state_keys(agent)
     progress = {"offline_steps": 0, "online_sessions": 0, "online_attempts": 0,
                 "grasps": 0, "throw_hits": 0, "throws": 0}
     if resuming:
@@ -278,6 +288,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
         progress = state["progress"]
         if "online" in state:
             online.load_state(state["online"], online_store_dir(out))
+            store_are_features(online, algo)
         set_rng_state(state["rng"], policy, [offline, online])
         print(f"resuming from {ckpt_dir}: {progress['offline_steps']} offline updates, "
               f"{progress['online_sessions']} online sessions")
@@ -319,8 +330,10 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
 
         def learn(attempt: Attempt) -> None:
             channel, counterfactual = method_throw(policy, attempt, throw_channels(policy, cfg) > 0)
+            stored = online.store.size
             online.add_attempt(attempt, rewards, compensation=channel, counterfactual=counterfactual,
                                learn_grasp=policy_cfg.grasp_learning_online)
+            store_are_features(online, algo, start=stored)
             progress["online_attempts"] += 1
             progress["grasps"] += attempt.valid and attempt.grasp_success
             progress["throws"] += attempt.thrown

@@ -38,7 +38,12 @@ from lerobot.rl.algorithms.base import RLAlgorithm
 from lerobot.rl.algorithms.configs import RLAlgorithmConfig, TrainingStats
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.learning.replay import q_at
+from cgtl_lr.learning.replay import ARE_FEATURES, q_at
+
+
+# States whose whole G-Net maps a throw step computes in one pass on a CPU: 8 at once took
+# 454 ms, 2 at a time 302 ms (one thread, bfloat16; the activations of 2 x 18 views stay in cache).
+CPU_GRASP_MAPS_PER_PASS = 2
 
 
 @RLAlgorithmConfig.register_subclass("double_dqn")
@@ -152,6 +157,26 @@ class DoubleDQN(RLAlgorithm):
                            for k, o in opts.items()}
         return opts
 
+    def bootstraps(self, agent: str) -> bool:
+        """Whether the `agent`'s ("grasp" or "throw") targets read next states (gamma > 0)."""
+        return (self.config.gamma_grasp if agent == "grasp" else self.config.gamma_throw) > 0
+
+    def state_keys(self, agent: str) -> frozenset:
+        """The observation tensors the `agent`'s losses read: a G-Net that learns from depth
+        patches (the fcn, without colour) reads neither colour nor the object mask."""
+        keys = {S.DEPTH, S.TARGET, S.MASS}
+        if agent == "throw" or not self.patch_learning or getattr(self.policy.gnet, "use_color", True):
+            keys.add(S.COLOR)
+        if agent == "throw" and self.policy.mtc is not None and self.policy.config.mtc_uses_are_features:
+            keys.add(ARE_FEATURES)  # (where the replay holds them: AgentBuffers.fill_features)
+        return frozenset(keys)
+
+    def are_features(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        """ARE-Net's k_u as a throw update reads them, for the replay to store once a state."""
+        p = self.policy
+        with torch.no_grad(), p.autocast():
+            return p.are_net.image_features(color, depth).float()
+
     def get_optimizers(self) -> dict:
         return self.optimizers
 
@@ -165,13 +190,13 @@ class DoubleDQN(RLAlgorithm):
             if cfg.gamma_grasp > 0:  # bootstrap from the session's next state
                 s_next = batch["next_state"]
                 valid = policy.grasp_mask(s_next[S.DEPTH]).expand(-1, policy.config.rotations, -1, -1)
-                q_online_next, _, _ = gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
-                q_target_next, _, _ = self.target_gnet(s_next[S.COLOR], s_next[S.DEPTH], s_next[S.TARGET][:, :2])
+                q_online_next, _, _ = gnet(s_next.get(S.COLOR), s_next[S.DEPTH], s_next[S.TARGET][:, :2])
+                q_target_next, _, _ = self.target_gnet(s_next.get(S.COLOR), s_next[S.DEPTH], s_next[S.TARGET][:, :2])
                 q_online_next = q_online_next.masked_fill(~valid, float("-inf")).flatten(1)
                 y = double_dqn_target(y, batch["done"], cfg.gamma_grasp, q_online_next, q_target_next.flatten(1))
         q_all = None
         if cfg.cql_alpha > 0 or not self.patch_learning:  # the whole map: 18 x H x W actions
-            q_all, _, _ = gnet(s[S.COLOR], s[S.DEPTH], s[S.TARGET][:, :2])
+            q_all, _, _ = gnet(s.get(S.COLOR), s[S.DEPTH], s[S.TARGET][:, :2])
             q_sa = q_at(q_all, a)
         if self.grasp_loss_kind == "bce":
             # Q = q_max sigmoid(logit): a success probability scaled to the largest reward
@@ -205,7 +230,7 @@ class DoubleDQN(RLAlgorithm):
                      + math.radians(cfg.grasp_jitter_deg) * (2 * torch.rand(n, device=a.device) - 1))
             pixel = pixel + (2 * torch.rand(n, 2, device=a.device) - 1)
             mirror = torch.rand(n, device=a.device) < 0.5
-        return gnet.patch_logits(s[S.COLOR], s[S.DEPTH], s[S.TARGET][:, :2], pixel, angle, mirror)
+        return gnet.patch_logits(s.get(S.COLOR), s[S.DEPTH], s[S.TARGET][:, :2], pixel, angle, mirror)
 
     # ---------------------------------------------------------------- the throw agent
     def throw_q(self, mtc, state: dict, pixels: torch.Tensor | None = None) -> torch.Tensor:
@@ -217,8 +242,14 @@ class DoubleDQN(RLAlgorithm):
         p = self.policy
         color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
         with torch.no_grad(), evaluating(p.gnet):
-            q_g, g_u, g_p = p.gnet(color, depth, target)
-            k_u = p.are_net.image_features(color, depth) if p.config.mtc_uses_are_features else None
+            # on a CPU a few states a pass (each is 18 rotated views): 1.5x faster than the batch
+            chunk = CPU_GRASP_MAPS_PER_PASS if color.device.type == "cpu" else len(color)
+            passes = [p.gnet(color[i:i + chunk], depth[i:i + chunk], target[i:i + chunk])
+                      for i in range(0, len(color), chunk)]
+            q_g, g_u, g_p = (None if parts[0] is None else torch.cat(parts) for parts in zip(*passes))
+            k_u = None
+            if p.config.mtc_uses_are_features:  # stored with the replay (frozen), else computed
+                k_u = state[ARE_FEATURES] if ARE_FEATURES in state else p.are_net.image_features(color, depth)
         return mtc(color=color, depth=depth, target_xy=target, mass=state[S.MASS],
                    g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixels)
 

@@ -19,6 +19,9 @@ from cgtl_lr.datasets.rewards import RewardConfig, grasp_reward, throw_performan
 from cgtl_lr.rollout.attempt import Attempt
 
 DEPTH_UNIT = 1e-4  # m per stored depth level (uint16: 0 - 6.5 m)
+# A batch's key for ARE-Net's image features k_u of each state: ARE-Net is frozen inside a CGTL
+# policy, so they are computed once an attempt (`AgentBuffers.fill_features`), not every update.
+ARE_FEATURES = "are_features"
 STORE_FIELDS = ("color", "depth", "target", "mass", "mask")
 
 
@@ -43,6 +46,9 @@ class AttemptStore:
         self.target = np.zeros((capacity, 3), np.float32)
         self.mass = np.zeros(capacity, np.float32)
         self.mask = np.zeros((capacity, size, size), np.bool_)
+        # (capacity, C, h, w) ARE-Net k_u once filled, as bfloat16 bits (int16: numpy has no
+        # bfloat16): 32 kB an attempt, the precision a bfloat16 decision computes them in
+        self.features: np.ndarray | None = None
         self.size = 0
 
     def add(self, color, depth, target, mass=0.0, mask=None) -> int:
@@ -59,18 +65,23 @@ class AttemptStore:
         self.size += 1
         return i
 
-    def tensors(self, rows: np.ndarray, device) -> dict[str, torch.Tensor]:
-        return {
-            S.COLOR: torch.from_numpy(self.color[rows]).to(device).permute(0, 3, 1, 2).float() / 255.0,
-            S.DEPTH: torch.from_numpy(self.depth[rows].astype(np.float32) * DEPTH_UNIT).to(device).unsqueeze(1),
-            S.TARGET: torch.from_numpy(self.target[rows]).to(device),
-            S.MASS: torch.from_numpy(self.mass[rows]).to(device),
-            S.GRASP_MASK: torch.from_numpy(self.mask[rows]).to(device).unsqueeze(1).float(),
+    def tensors(self, rows: np.ndarray, device, keys=None) -> dict[str, torch.Tensor]:
+        """The observations of `rows` as batch tensors: all five, or those in `keys`."""
+        make = {
+            S.COLOR: lambda: torch.from_numpy(self.color[rows]).to(device).permute(0, 3, 1, 2).float().div_(255.0),
+            S.DEPTH: lambda: torch.from_numpy(self.depth[rows].astype(np.float32) * DEPTH_UNIT).to(device).unsqueeze(1),
+            S.TARGET: lambda: torch.from_numpy(self.target[rows]).to(device),
+            S.MASS: lambda: torch.from_numpy(self.mass[rows]).to(device),
+            S.GRASP_MASK: lambda: torch.from_numpy(self.mask[rows]).to(device).unsqueeze(1).float(),
         }
+        if self.features is not None:
+            make[ARE_FEATURES] = lambda: torch.from_numpy(self.features[rows]).view(torch.bfloat16).to(device).float()
+        return {k: f() for k, f in make.items() if keys is None or k in keys}
 
     @property
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.color, self.depth, self.target, self.mass, self.mask))
+        arrays = (self.color, self.depth, self.target, self.mass, self.mask, self.features)
+        return sum(a.nbytes for a in arrays if a is not None)
 
 
 class TransitionBuffer:
@@ -82,10 +93,15 @@ class TransitionBuffer:
     pixel, done = True (one decision per throw, gamma_throw = 0 by default). With `channels`, a
     throw transition also carries the reward each channel would have earned (counterfactual
     targets, cgtl_lr.learning.counterfactual; NaN where a throw has none), in the batch's
-    complementary_info["counterfactual_reward"] (B, channels).
+    complementary_info["counterfactual_reward"] (B, channels). `next_states` False leaves the
+    batch's next_state empty: a learner that does not bootstrap (gamma 0) never reads it, and
+    building it was half of a batch's cost. `state_keys` (None: all) names the observation
+    tensors a batch holds: those the learner reads (a depth-only G-Net reads no colour).
     """
 
     def __init__(self, store: AttemptStore, capacity: int, seed: int = 0, channels: int = 0):
+        self.next_states = True
+        self.state_keys: frozenset | None = None
         self.store = store
         self.state = np.zeros(capacity, np.int64)
         self.next_state = np.full(capacity, -1, np.int64)
@@ -123,14 +139,14 @@ class TransitionBuffer:
         return self.batch(rows, device)
 
     def batch(self, rows: np.ndarray, device="cpu") -> dict:
-        state = self.store.tensors(self.state[rows], device)
+        state = self.store.tensors(self.state[rows], device, self.state_keys)
         has_next = self.next_state[rows] >= 0
         next_rows = np.where(has_next, self.next_state[rows], self.state[rows])
         batch = {
             "state": state,
             "action": torch.from_numpy(self.action[rows]).to(device),
             "reward": torch.from_numpy(self.reward[rows]).to(device),
-            "next_state": self.store.tensors(next_rows, device),
+            "next_state": self.store.tensors(next_rows, device, self.state_keys) if self.next_states else {},
             # A transition without a next attempt ends its session: nothing to bootstrap from.
             "done": torch.from_numpy((self.done[rows] | ~has_next).astype(np.float32)).to(device),
             "truncated": torch.zeros(len(rows), device=device),
@@ -162,6 +178,19 @@ class AgentBuffers:
         self.throw = TransitionBuffer(self.store, capacity, seed + 1, channels=throw_channels)
         self.grasp.device = self.throw.device = device
         self.last_grasp_row: int | None = None  # the session's previous grasp transition
+
+    def fill_features(self, features, start: int = 0) -> None:
+        """Store `features(color, depth)` (ARE-Net's k_u of one state, a (C, h, w) tensor) for
+        rows `start` onwards; a state's features are computed alone, so they are the same
+        however the rows were added (a resumed run's as the uninterrupted one's)."""
+        s = self.store
+        device = self.grasp.device
+        for i in range(start, s.size):
+            one = s.tensors(np.array([i]), device, {S.COLOR, S.DEPTH})
+            k_u = features(one[S.COLOR], one[S.DEPTH])[0].to(torch.bfloat16).cpu().view(torch.int16).numpy()
+            if s.features is None:
+                s.features = np.zeros((s.capacity, *k_u.shape), np.int16)
+            s.features[i] = k_u
 
     def add_attempt(self, attempt: Attempt, rewards: RewardConfig, *, compensation: int = -1,
                     learn_grasp: bool = True, counterfactual: np.ndarray | None = None) -> None:

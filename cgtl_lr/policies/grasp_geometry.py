@@ -50,6 +50,27 @@ def _cached_grids(rotations: int, height: int, width: int, inverse: bool, device
                              align_corners=False)
 
 
+def rotated_views(x: Tensor, rotations: int, resolution: int) -> Tensor:
+    """(B R, C, resolution, resolution) views of x (B, C, H, W) at the R angles of
+    `rotation_grids`, bilinear with zero padding: one sampling call on the stacked grids, not
+    R copies of x."""
+    b, c = x.shape[:2]
+    grid = rotation_grids(rotations, resolution, resolution, device=x.device)
+    stacked = grid.reshape(1, rotations * resolution, resolution, 2).expand(b, -1, -1, -1)
+    out = F.grid_sample(x, stacked, mode="bilinear", padding_mode="zeros", align_corners=False)
+    return out.view(b, c, rotations, resolution, resolution).transpose(1, 2).reshape(
+        b * rotations, c, resolution, resolution)
+
+
+def unrotated_maps(views: Tensor, rotations: int, height: int, width: int, mode: str = "bilinear") -> Tensor:
+    """(B R, C, height, width): the views (B R, C, h, w) of `rotated_views` turned back onto
+    the input's grid (zero where a view did not reach)."""
+    back = rotation_grids(rotations, height, width, inverse=True, device=views.device)
+    b = len(views) // rotations
+    return F.grid_sample(views, back if b == 1 else back.repeat(b, 1, 1, 1), mode=mode, padding_mode="zeros",
+                         align_corners=False)
+
+
 FINGER_SIZE = (0.010, 0.022)  # m: a pad's footprint, along and across the closing axis
 CLEARANCE_MARGIN = 0.005  # m the footprint may stand above the fingertips (soft contact)
 
@@ -64,9 +85,7 @@ def clear_grasps(depth: Tensor, rotations: int, bin_size: float, *, open_width: 
     beyond it stand walls `wall_height` high. Checked on `resolution`-pixel rotated views.
     """
     b, _, h, w = depth.shape
-    grid = rotation_grids(rotations, resolution, resolution, device=depth.device)
-    view = F.grid_sample((depth - wall_height).repeat_interleave(rotations, dim=0), grid.repeat(b, 1, 1, 1),
-                         mode="bilinear", padding_mode="zeros", align_corners=False) + wall_height
+    view = rotated_views(depth - wall_height, rotations, resolution) + wall_height
     px = bin_size / resolution  # metres a pixel of the view
     along = max(1, round(finger_size[0] / px)) | 1
     across = max(1, round(finger_size[1] / px)) | 1
@@ -77,7 +96,4 @@ def clear_grasps(depth: Tensor, rotations: int, bin_size: float, *, open_width: 
     top = max_filter2d(view, 7)
     tip = torch.clamp(top - torch.maximum(torch.full_like(top, grasp_depth), depth_fraction * top), min=0.0)
     clear = (footprint <= tip + margin).float()
-    back = rotation_grids(rotations, h, w, inverse=True, device=depth.device)
-    mask = F.grid_sample(clear, back.repeat(b, 1, 1, 1), mode="nearest", padding_mode="zeros",
-                         align_corners=False)
-    return mask.view(b, rotations, h, w) > 0.5
+    return unrotated_maps(clear, rotations, h, w, mode="nearest").view(b, rotations, h, w) > 0.5

@@ -26,22 +26,35 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.nn.utils.fusion import fuse_conv_bn_weights
 
-from cgtl_lr.policies.grasp_geometry import rotation_grids, rotation_thetas
+from cgtl_lr.policies.grasp_geometry import rotated_views, rotation_thetas, unrotated_maps
 
 
 class ConvBNReLU(nn.Sequential):
     """Convolution, batch norm, ReLU. In eval mode the batch norm is folded into the
     convolution's weights on each call (the same values to float rounding, ~20 % faster on a
     CPU; cheap: the weights are a few thousand numbers), so the folded weights never go stale.
-    Where a gradient may be wanted the layers run as they are."""
+    Where a gradient may be wanted the layers run as they are.
 
-    def forward(self, x: Tensor) -> Tensor:
+    Given several inputs, the convolution reads their channels one after the other, as it would
+    read their concatenation, but as a sum of one convolution each: the same values without the
+    concatenated copy (on a CPU a concatenation of NHWC tensors and, in training, the backward
+    of the upsampling before it took 2x the time; tests/test_grasp_net.py)."""
+
+    def forward(self, *inputs: Tensor) -> Tensor:
         conv, bn = self[0], self[1]
         if self.training or (torch.is_grad_enabled() and conv.weight.requires_grad):
-            return super().forward(x)  # (folded weights would carry no gradient)
-        weight, bias = fuse_conv_bn_weights(conv.weight, conv.bias, bn.running_mean, bn.running_var, bn.eps,
-                                            bn.weight, bn.bias)
-        return F.relu(F.conv2d(x, weight, bias, conv.stride, conv.padding, conv.dilation), inplace=True)
+            weight, bias = conv.weight, conv.bias  # (folded weights would carry no gradient)
+        else:
+            weight, bias = fuse_conv_bn_weights(conv.weight, conv.bias, bn.running_mean, bn.running_var, bn.eps,
+                                                bn.weight, bn.bias)
+            bn = None
+        out, start = None, 0
+        for x in inputs:
+            part = F.conv2d(x, weight[:, start:start + x.shape[1]], bias if start == 0 else None, conv.stride,
+                            conv.padding, conv.dilation)
+            out = part if out is None else out + part
+            start += x.shape[1]
+        return F.relu(out if bn is None else bn(out), inplace=True)
 
 
 def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1, kernel: int = 3) -> ConvBNReLU:
@@ -81,9 +94,9 @@ class OrientedGraspFCN(nn.Module):
         h = self.halfres(s)
         z = self.fuse(self.quarterres(h) + self.target(target_xy)[:, :, None, None])
         y = F.interpolate(z, size=h.shape[-2:], mode="bilinear", align_corners=False)
-        y = self.up(torch.cat([y, h], dim=1))
+        y = self.up(y, h)  # (the convolution of their concatenation: ConvBNReLU)
         y = F.interpolate(y, size=s.shape[-2:], mode="bilinear", align_corners=False)
-        return self.head(self.fine(torch.cat([y, s], dim=1))), z
+        return self.head(self.fine(y, s)), z
 
 
 class RotatedGraspNet(nn.Module):
@@ -116,29 +129,29 @@ class RotatedGraspNet(nn.Module):
         x = (depth - self.wall_height) / self.depth_scale
         return torch.cat([x, color], dim=1) if self.use_color else x
 
-    def resample(self, x: Tensor, grid: Tensor) -> Tensor:
-        """`inputs` resampled on `grid`, back to the network's scale (walls beyond the bin)."""
-        out = F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
-        return out + torch.cat([torch.full_like(out[:, :1], self.wall_height / self.depth_scale),
-                                torch.zeros_like(out[:, 1:])], dim=1)
+    def resample(self, x: Tensor, grid: Tensor | None = None) -> Tensor:
+        """`inputs` resampled on `grid` (None: the R rotated views of each input), back to the
+        network's scale (walls beyond the bin)."""
+        out = (rotated_views(x, self.rotations, self.resolution) if grid is None else
+               F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros", align_corners=False))
+        walls = torch.zeros(out.shape[1], dtype=out.dtype, device=out.device)
+        walls[0] = self.wall_height / self.depth_scale  # the depth channel's; colour stays black
+        return out + walls.view(1, -1, 1, 1)
 
     # ------------------------------------------------------------------ the whole map
     def logits(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
         """Logits (B, R, H, W) at the input's resolution, and rotation 0's features."""
         b, _, h, w = depth.shape
-        x = self.inputs(color, depth)
         r = self.rotations
-        grid = rotation_grids(r, self.resolution, self.resolution, device=depth.device)
-        rotated = self.resample(x.repeat_interleave(r, dim=0), grid.repeat(b, 1, 1, 1))
+        rotated = self.resample(self.inputs(color, depth))
         out, features = self.fcn(rotated, target_xy.repeat_interleave(r, dim=0))
-        back = rotation_grids(r, h, w, inverse=True, device=depth.device)
+        features = features.view(b, r, *features.shape[1:])[:, 0]
         # grid_sample's zero padding would read "logit 0" outside the rotated view: pad with
         # a very low logit instead (a grasp the network never saw is no grasp)
         # (in float32: under bfloat16 autocast, Q_g keeps the resolution an argmax needs)
         low = -20.0
-        q = F.grid_sample(out.float() - low, back.repeat(b, 1, 1, 1), mode="bilinear", padding_mode="zeros",
-                          align_corners=False) + low
-        return q.view(b, r, h, w), features.view(b, r, *features.shape[1:])[:, 0]
+        q = unrotated_maps(out.float() - low, r, h, w) + low
+        return q.view(b, r, h, w), features
 
     def forward(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """(Q_g (B, R, H, W), image features G_u (B, F, h, w), G_p None)."""

@@ -178,7 +178,8 @@ class CGTLPolicy(PreTrainedPolicy):
     def _observe(self, observation: dict, grasp: bool = True) -> dict:
         """Network outputs for one observation, computed once and shared by the grasp and the
         throw decision of an attempt (both see the heightmaps taken before the grasp). G-Net
-        runs only when asked (`grasp`): the throw reference needs ARE-Net's features alone."""
+        (and the candidate grasps) only when asked (`grasp`): the throw reference needs ARE-Net's
+        features alone."""
         key = (hash(np.ascontiguousarray(observation["color"]).tobytes()),
                hash(np.ascontiguousarray(observation["depth"], np.float32).tobytes()),
                tuple(np.asarray(observation["target"], float).round(6)))
@@ -275,17 +276,17 @@ class CGTLPolicy(PreTrainedPolicy):
     @torch.inference_mode()
     def choose_throw(self, observation: dict, grasp: GraspDecision, geometry: dict) -> ThrowDecision:
         self.memory.held()
-        v_r = self.reference_speed(observation, grasp, geometry)
         if self.mtc is None:
+            v_r = self.reference_speed(observation, grasp, geometry)
             return ThrowDecision(speed=v_r, reference_speed=v_r, compensation_speed=0.0)
+        v_r = self.reference_speed(observation, grasp, geometry)
         index = self.choose_compensation(observation, grasp)
         v_c = float(self.compensations[index])
         return ThrowDecision(speed=max(0.05, v_r + v_c), reference_speed=v_r, compensation_speed=v_c)
 
     @torch.inference_mode()
-    def choose_compensation(self, observation: dict, grasp: GraspDecision) -> int:
-        if self.rng.random() < self.epsilon:
-            return int(self.rng.integers(self.config.compensation_bins))
+    def throw_values(self, observation: dict, grasp: GraspDecision) -> np.ndarray:
+        """Q_t (K,) of every compensation at the grasp pixel, as MTC-Net scores them."""
         out = self._observe(observation)
         mass = torch.as_tensor(np.asarray(observation.get("mass", [0.0]), np.float32).reshape(-1)[:1],
                                device=out["color"].device)
@@ -293,7 +294,13 @@ class CGTLPolicy(PreTrainedPolicy):
         with self.autocast():
             q_t = self.mtc(color=out["color"], depth=out["depth"], target_xy=out["target"], mass=mass,
                            g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"), at=pixel)
-        return int(torch.argmax(q_t[0]))
+        return q_t[0].float().cpu().numpy()
+
+    @torch.inference_mode()
+    def choose_compensation(self, observation: dict, grasp: GraspDecision) -> int:
+        if self.rng.random() < self.epsilon:
+            return int(self.rng.integers(self.config.compensation_bins))
+        return int(np.argmax(self.throw_values(observation, grasp)))
 
     @torch.inference_mode()
     def maps(self, observation: dict, mass: float) -> dict[str, np.ndarray]:

@@ -74,11 +74,16 @@ class AffordanceDecoder(nn.Module):
         self.head = nn.Conv2d(32, out_channels, kernel_size=1)
         self.size = size
 
-    def forward(self, features: Tensor, depth: Tensor | None = None, at: Tensor | None = None) -> Tensor:
+    def forward(self, features: Tensor, depth: Tensor | None = None, at: Tensor | None = None,
+                origin: Tensor | None = None, grid: int | None = None) -> Tensor:
         """(B, C, size, size) maps; or, given pixels `at` (B, 2) = (u, v) of those maps, the
         (B, C) values there, bilinearly read off the pre-upsampling grid exactly as the final
         upsample would have computed them (a training step needs Q at one pixel, and the
-        full-size maps were most of its cost)."""
+        full-size maps were most of its cost).
+
+        `features` may be a window of the feature grid: its top-left cell `origin` (B, 2) =
+        (column, row) in a grid `grid` cells wide. The values at `at` are then the whole
+        grid's wherever the window holds the pixel's receptive field (`MTCNet.read_windows`)."""
         x = self.up(features)
         if self.depth_shortcut:
             if depth is None:
@@ -90,8 +95,16 @@ class AffordanceDecoder(nn.Module):
             return F.interpolate(out, size=(self.size, self.size), mode="bilinear", align_corners=False)
         # upsample's source of output pixel u is (u + 1/2) in/out - 1/2, clamped to the grid:
         # grid_sample's normalised (2u + 1)/out - 1 with border padding reads the same point
-        grid = ((2 * at.to(out.dtype) + 1) / self.size - 1).view(-1, 1, 1, 2)
-        return F.grid_sample(out, grid, mode="bilinear", padding_mode="border", align_corners=False)[:, :, 0, 0]
+        point = at.to(out.dtype)
+        if origin is not None:  # the window's own coordinates of the pixel's source point
+            scale = out.shape[-1] / features.shape[-1] * grid / self.size  # output cells a map pixel
+            point = (point + 0.5) * scale - 0.5 - origin.to(out.dtype) * (out.shape[-1] / features.shape[-1])
+            normalised = (2 * point + 1) / torch.tensor([out.shape[-1], out.shape[-2]], dtype=out.dtype,
+                                                        device=out.device) - 1
+        else:
+            normalised = (2 * point + 1) / self.size - 1
+        return F.grid_sample(out, normalised.view(-1, 1, 1, 2), mode="bilinear", padding_mode="border",
+                             align_corners=False)[:, :, 0, 0]
 
 
 class GNet(nn.Module):
@@ -174,25 +187,69 @@ class MTCNet(nn.Module):
             return self.image_encoder(depth / 0.05, target_xy)[1], None
         return self.image_encoder(color, depth), self.position_encoder(target_xy)
 
+    # The reach of one Q_t pixel, in cells of the fusion grid: the decoder reads +-2 cells of
+    # its input, the affordance encoder's 3 x 3 and the fusion's three 3 x 3 convolutions one
+    # more each, and each window keeps one more against its own edge (where its upsampling
+    # clamps). Measured on random weights: reaches of 2 and 6 give the whole map's values,
+    # 2 and 5 do not (tests/test_cgtl.py::test_mtc_net_read_at_pixels_gives_its_full_map_there).
+    DECODER_REACH = 3
+    FUSION_REACH = DECODER_REACH + 4
+
+    @staticmethod
+    def read_windows(at: Tensor, grid: int, size: int, reach: int) -> Tensor | None:
+        """Top-left cells (B, 2) = (column, row) of the (2 reach + 1)-cell windows of a `grid`
+        wide feature grid around map pixels `at` (B, 2) of a `size` wide map, kept inside the
+        grid (at its edge the window's edge is the grid's: the same zero padding); None when
+        the window would be the whole grid."""
+        width = 2 * reach + 1
+        if width >= grid:
+            return None
+        centre = torch.round((at.float() + 0.5) * (grid / size) - 0.5).long()
+        return (centre - reach).clamp(0, grid - width)
+
+    @staticmethod
+    def crop(x: Tensor, origin: Tensor, width: int, scale: int = 1) -> Tensor:
+        """Windows (B, C, width*scale, width*scale) of x at `origin` (B, 2) cells of `scale` pixels."""
+        return torch.stack([x[i, :, r * scale:(r + width) * scale, c * scale:(c + width) * scale]
+                            for i, (c, r) in enumerate(origin.tolist())])
+
     def forward(self, *, color: Tensor, depth: Tensor, target_xy: Tensor, mass: Tensor,
                 g_u: Tensor | None, g_p: Tensor | None, q_g: Tensor | None,
                 k_u: Tensor | None, at: Tensor | None = None) -> Tensor:
-        """Q_t maps (B, K, H, W), or (B, K) at grasp pixels `at` (B, 2) = (u, v)."""
+        """Q_t maps (B, K, H, W), or (B, K) at grasp pixels `at` (B, 2) = (u, v): then computed
+        on a window of the fusion grid around each pixel (the same values, a fraction of the
+        cost: a decision reads one pixel, a training step one a throw)."""
         if not self.cfg.shared_encoders:
             g_u, g_p = self.own_features(color, depth, target_xy)
+        grid = g_u.shape[-1]
+        size = self.cfg.image_size
+        window = None
+        if at is not None and g_u.shape[-2] == grid and (
+                not self.cfg.mtc_uses_grasp_affordance or q_g.shape[-1] == 8 * grid):
+            window = self.read_windows(at, grid, size, self.FUSION_REACH)
+        width = grid if window is None else 2 * self.FUSION_REACH + 1
         parts = [g_u] if g_p is None else [g_u, g_p]
-        if self.cfg.mtc_uses_grasp_affordance:
-            g_g = self.affordance_encoder(q_g)
-            parts.append(F.adaptive_avg_pool2d(g_g, g_u.shape[-2:]))
+        if window is not None:
+            parts = [self.crop(x, window, width) for x in parts]
+        if self.cfg.mtc_uses_grasp_affordance:  # (8 x 8 cells of Q_g a fusion cell)
+            g_g = self.affordance_encoder(q_g if window is None else self.crop(q_g, window, width, 8))
+            parts.append(F.adaptive_avg_pool2d(g_g, (width, width)) if window is None else g_g)
         if self.cfg.mtc_uses_are_features:
-            parts.append(F.adaptive_avg_pool2d(k_u, g_u.shape[-2:]))
+            k_grid = F.adaptive_avg_pool2d(k_u, g_u.shape[-2:])
+            parts.append(k_grid if window is None else self.crop(k_grid, window, width))
         l_feat = self.fusion(torch.cat(parts, dim=1))
         b, _, h, w = l_feat.shape
         tiles = [target_xy[:, :1], target_xy[:, 1:2]]
         if self.cfg.mtc_uses_mass:
             tiles.append(mass.reshape(-1, 1) / (2 * MASS_SCALE))
         tiled = torch.cat(tiles, dim=1).view(b, -1, 1, 1).expand(-1, -1, h, w)
-        q_t = self.decoder(self.fusion2(torch.cat([l_feat, tiled.to(l_feat.dtype)], dim=1)), at=at)
+        fused = self.fusion2(torch.cat([l_feat, tiled.to(l_feat.dtype)], dim=1))
+        if window is None:
+            q_t = self.decoder(fused, at=at)
+        else:  # the decoder on a narrower window (what its reach needs)
+            inner = self.read_windows(at, grid, size, self.DECODER_REACH)
+            fused = self.crop(fused, inner - window, 2 * self.DECODER_REACH + 1)
+            q_t = self.decoder(fused, at=at, origin=inner, grid=grid)
         if self.mass_head is not None:
             log_mass = torch.log(mass.reshape(-1, 1).float().clamp(min=1e-3) / MASS_SCALE)
             bias = self.mass_head(log_mass).float()

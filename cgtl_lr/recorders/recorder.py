@@ -1,8 +1,8 @@
 """Record grasp-throw attempts from the simulated cell into a LeRobotDataset v3.0.
 
 `record(cfg)` is what `cgtl-record` runs: check the destination, record the bin sessions in
-this process (recorders/episodes.py) or in `--workers` processes (recorders/shards.py), then
-write the dataset card. One episode is one bin session, one frame one attempt.
+this process (recorders/episodes.py) or in `--workers` shards (recorders/shards.py: local
+processes, or Ray tasks with `--executor=ray`), then write the dataset card. One episode is one bin session, one frame one attempt.
 
 Crash safety: every finished episode is journaled before the next begins, so a recording
 killed at any moment loses only the episode in progress; `--resume=true` repairs the dataset
@@ -118,14 +118,15 @@ def record(cfg: RecordConfig, on_event: Callable[[dict], None] | None = None) ->
             f"episodes, or choose another --dataset.root (nothing was changed)")
     check_writable(root, cfg.dataset.num_episodes * cfg.episode.max_attempts)
     episode_ids = list(range(cfg.dataset.num_episodes))
-    if cfg.workers == 1:
+    sharded = cfg.workers > 1 or cfg.executor != "local"
+    if not sharded:
         done = min(len(episode_ids), make_writer(cfg, root, cfg.dataset.repo_id).recorded_episodes())
     else:
         done = shard_episodes_done(cfg, root)
     bar = Progress(len(episode_ids), cfg.progress and on_event is None, initial=done)
     try:
         if done < len(episode_ids):
-            if cfg.workers == 1:
+            if not sharded:
                 record_episodes(cfg, root, cfg.dataset.repo_id, episode_ids, on_event or bar)
             else:
                 record_sharded(cfg, root, episode_ids, on_event or bar)

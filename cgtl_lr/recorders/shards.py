@@ -1,5 +1,7 @@
-"""Record in N local processes, each into its own shard, then merge with lerobot's
-`aggregate_datasets` (episodes e with e % N == shard i go to shard i)."""
+"""Record in N shards, each in its own process, then merge with lerobot's `aggregate_datasets`
+(episodes e with e % N == shard i go to shard i). The shards run in local processes
+(`--executor=local`) or as Ray tasks (`--executor=ray`, recorders/ray_shards.py); a shard
+already partly on disk (a resumed recording, a retried task) carries on from its journal."""
 
 from __future__ import annotations
 
@@ -21,7 +23,12 @@ def shard_root(root: Path, index: int) -> Path:
     return root.parent / f".{root.name}.shards" / f"shard-{index:02d}"
 
 
-def _worker(cfg: RecordConfig, root: str, repo_id: str, episode_ids: list[int], queue, threads: int) -> dict:
+def shard_repo_id(cfg: RecordConfig, index: int) -> str:
+    return f"{cfg.dataset.repo_id}_shard{index}"
+
+
+def record_shard(cfg: RecordConfig, root: str, repo_id: str, episode_ids: list[int], queue, threads: int) -> dict:
+    """One shard, in a fresh process or Ray worker; `queue.put(event)` reports progress."""
     # N workers share the cores: software GL, the video encoders and BLAS each get a share,
     # not a thread per core each (which would make N workers slower than one).
     for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -56,34 +63,51 @@ def order_stats_as_features(root: Path) -> None:
 
 def record_sharded(cfg: RecordConfig, root: Path, episode_ids: list[int],
                    progress: Callable[[dict], None]) -> dict:
-    from lerobot.datasets.aggregate import aggregate_datasets
-
     if (root / "meta" / "info.json").exists():
         raise RecordingError(
             f"dataset.root: {root} holds a merged dataset already; resume a sharded recording "
             f"before its merge, or record the missing episodes with --workers=1")
     shards = [shard_root(root, i) for i in range(cfg.workers)]
     assignments = [episode_ids[i::cfg.workers] for i in range(cfg.workers)]
+    jobs = [(i, s, ids) for i, (s, ids) in enumerate(zip(shards, assignments)) if ids]
+    if cfg.executor == "ray":
+        from cgtl_lr.recorders.ray_shards import run_on_ray
+
+        results = run_on_ray(cfg, jobs, progress)
+    else:
+        results = run_locally(cfg, jobs, progress)
+    merge_shards(cfg, root, jobs)
+    return {k: sum(r[k] for r in results) for k in results[0]}
+
+
+def run_locally(cfg: RecordConfig, jobs: list[tuple[int, Path, list[int]]],
+                progress: Callable[[dict], None]) -> list[dict]:
+    """Each (index, shard root, episodes) in its own local process; their counts."""
     ctx = mp.get_context("spawn")  # a fresh process per worker: own GL context, own MuJoCo
-    with ctx.Manager() as manager, ctx.Pool(cfg.workers) as pool:
+    with ctx.Manager() as manager, ctx.Pool(len(jobs)) as pool:
         queue = manager.Queue()
         threads = max(1, (os.cpu_count() or 1) // cfg.workers)
-        jobs = [pool.apply_async(_worker, (cfg, str(s), f"{cfg.dataset.repo_id}_shard{i}", ids, queue, threads))
-                for i, (s, ids) in enumerate(zip(shards, assignments)) if ids]
-        while not all(j.ready() for j in jobs):
+        handles = [pool.apply_async(record_shard, (cfg, str(s), shard_repo_id(cfg, i), ids, queue, threads))
+                   for i, s, ids in jobs]
+        while not all(h.ready() for h in handles):
             while not queue.empty():
                 progress(queue.get())
             time.sleep(0.05)
         while not queue.empty():
             progress(queue.get())
-        results = [j.get() for j in jobs]  # re-raises a worker's error here
-    used = [s for s, ids in zip(shards, assignments) if ids]
+        return [h.get() for h in handles]  # re-raises a worker's error here
+
+
+def merge_shards(cfg: RecordConfig, root: Path, jobs: list[tuple[int, Path, list[int]]]) -> None:
+    """The jobs' shards, merged into `root` by lerobot's `aggregate_datasets`, then removed."""
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    used = [s for _, s, _ in jobs]
     quiet_video_encoders()
-    aggregate_datasets(repo_ids=[f"{cfg.dataset.repo_id}_shard{i}" for i in range(len(used))],
+    aggregate_datasets(repo_ids=[shard_repo_id(cfg, i) for i, _, _ in jobs],
                        aggr_repo_id=cfg.dataset.repo_id, roots=used, aggr_root=root)
     order_stats_as_features(root)
     for extra in (S.OBJECTS_FILE, S.CELL_FILE):  # our metadata, which aggregation does not know
         if (used[0] / extra).exists():
             shutil.copy(used[0] / extra, root / extra)
     shutil.rmtree(used[0].parent, ignore_errors=True)
-    return {k: sum(r[k] for r in results) for k in results[0]}

@@ -1,11 +1,14 @@
-"""Recording throughput: attempts per second into a LeRobot dataset, 1 and 2 worker processes.
+"""Recording throughput: attempts per second into a LeRobot dataset, 1 and 2 workers.
 
-    .venv/bin/python benchmarks/bench_record.py [--episodes 6] [--attempts 20] [--objects 8]
+    .venv/bin/python benchmarks/bench_record.py [--episodes 6] [--attempts 20] [--objects 8] \
+        [--executor=local,ray] [--workers 1,2]
 
 Each run records the same episodes (same seed) with the heuristic policy, video encoding and
 the crash-safety journal included, into a temporary folder. Process start-up (importing
 torch and lerobot, about 8 s per process) is reported separately from the recording rate.
-Goal (issue 3): near-linear scaling up to the core count.
+Goal (issue 3): near-linear scaling up to the core count. `--executor=ray` runs the shards
+as Ray tasks on a Ray instance this script starts on this machine (127.0.0.1), as
+`cgtl-record --executor=ray` does without --ray.address; its start-up is included.
 """
 
 from __future__ import annotations
@@ -23,12 +26,12 @@ from cgtl_lr.recorders.recorder import record
 from cgtl_lr.sim.config import SceneConfig
 
 
-def run(workers: int, args, base: Path) -> tuple[float, int, float]:
-    root = base / f"workers{workers}"
+def run(executor: str, workers: int, args, base: Path) -> tuple[float, int, float, float]:
+    root = base / f"{executor}{workers}"
     cfg = RecordConfig(
         dataset=DatasetRecordConfig(repo_id="bench/record", root=str(root), num_episodes=args.episodes),
         episode=EpisodeConfig(max_attempts=args.attempts), scene=SceneConfig(num_objects=args.objects),
-        seed=args.seed, workers=workers, progress=False)
+        seed=args.seed, workers=workers, executor=executor, progress=False)
     stamps: list[float] = []
 
     def on_event(event):
@@ -68,23 +71,29 @@ def main() -> None:
     parser.add_argument("--attempts", type=int, default=20)
     parser.add_argument("--objects", type=int, default=8)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--executor", default="local", help="comma-separated: local, ray")
+    parser.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     args = parser.parse_args()
+    executors = args.executor.split(",")
+    counts = [int(w) for w in args.workers.split(",")]
     base = Path(tempfile.mkdtemp(prefix="cgtl_bench_record_"))
     try:
-        results = {w: run(w, args, base) for w in (1, 2)}
+        results = {(e, w): run(e, w, args, base) for e in executors for w in counts}
     finally:
         shutil.rmtree(base, ignore_errors=True)
     print(f"cores                : {os.cpu_count()}; a pure CPU loop in 2 processes runs "
           f"{machine_scaling():.2f}x as fast as in 1 (the ceiling for any 2-worker speed-up here)")
-    t1, n1, start1, rate1 = results[1]
-    t2, n2, start2, rate2 = results[2]
-    print(f"1 worker             : {n1} attempts in {t1:.1f} s wall ({n1 / t1:.2f} attempts/s); "
-          f"{rate1:.2f} attempts/s once recording ({start1:.1f} s start-up)")
-    print(f"2 workers            : {n2} attempts in {t2:.1f} s wall ({n2 / t2:.2f} attempts/s); "
-          f"{rate2:.2f} attempts/s once recording ({start2:.1f} s start-up, then the merge)")
-    print(f"speed-up, 2 vs 1     : {rate2 / rate1:.2f}x recording, {t1 / t2:.2f}x wall clock "
-          f"(linear: 2.00x on 2 cores)")
-    assert n1 == n2, "the same seed must record the same attempts whatever the worker count"
+    for (executor, w), (t, n, start_up, rate) in results.items():
+        print(f"{executor:5s} {w} worker{'s' if w > 1 else ' '}      : {n} attempts in {t:.1f} s wall "
+              f"({n / t:.2f} attempts/s); {rate:.2f} attempts/s once recording ({start_up:.1f} s "
+              f"start-up{', then the merge' if w > 1 or executor != 'local' else ''})")
+    for executor in executors:
+        if 1 in counts and 2 in counts:
+            (t1, _, _, rate1), (t2, _, _, rate2) = results[executor, 1], results[executor, 2]
+            print(f"{executor:5s} speed-up, 2 vs 1: {rate2 / rate1:.2f}x recording, {t1 / t2:.2f}x wall "
+                  f"clock (linear: 2.00x on 2 cores)")
+    frames = {n for _, n, _, _ in results.values()}
+    assert len(frames) == 1, "the same seed must record the same attempts whatever the executor and workers"
 
 
 if __name__ == "__main__":

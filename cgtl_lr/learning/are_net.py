@@ -9,7 +9,8 @@ landed farther than a drag-free throw could, ...) are left out and counted.
 Training. Smooth-L1 (Eq. 8) on the grasped object's pixels, Adam at 1e-3 with exponential
 learning-rate decay and gradient-norm clipping, a seeded 90/10 train/test split by attempt.
 Checkpoints are lerobot `save_pretrained` directories (loadable with `from_pretrained`,
-pushable with `push_to_hub`).
+pushable with `push_to_hub`). Under `accelerate launch` the training is data-parallel
+(learning/distributed.py): each process its own batches, gradients averaged, process 0 writes.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import torch
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.loading import Attempts, load_attempts
+from cgtl_lr.learning.distributed import Processes
 from cgtl_lr.physics import NoSolution, landing_distance
 from cgtl_lr.rollout.hindsight import PLAUSIBLE_K_MAX, ThrowLabels, throw_labels
 
@@ -171,14 +173,16 @@ def evaluate_k(policy, attempts: Attempts, labels: np.ndarray, rows: np.ndarray,
     return np.concatenate(out) if out else np.zeros(0)
 
 
-def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
+def train_are_net(cfg: AreNetTrainConfig, policy_cfg, processes: Processes | None = None) -> dict:
     from tqdm.auto import tqdm
 
     from cgtl_lr.policies.are_net.modeling_are_net import AreNetPolicy
     from cgtl_lr.policies.are_net.processor_are_net import batch_from_attempts, dihedral
 
-    torch.manual_seed(cfg.seed)
-    rng = np.random.default_rng(cfg.seed)
+    processes = processes or Processes()
+    main = processes.is_main
+    torch.manual_seed(cfg.seed)  # the same initial weights in every process
+    rng = np.random.default_rng(processes.seed(cfg.seed))  # each process its own batches
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     root = cfg.dataset.resolved_root()
@@ -186,38 +190,44 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
     attempts, labels, info = labelled_attempts(root, max_k=policy_cfg.k_max)
     logger.info("k-bar labels: %d thrown attempts with a detected landing, %d labelled, %d "
                 "excluded (%s)", info["thrown_and_seen"], info["labelled"], info["excluded"], info["reasons"])
-    print(f"labels: {info['labelled']} attempts with a finite k-bar, {info['excluded']} excluded "
-          f"({', '.join(f'{k}: {v}' for k, v in info['reasons'].items())})")
+    if main:
+        print(f"labels: {info['labelled']} attempts with a finite k-bar, {info['excluded']} excluded "
+              f"({', '.join(f'{k}: {v}' for k, v in info['reasons'].items())})")
     if info["labelled"] < 2:
         raise ValueError(f"dataset.repo_id: {root} has {info['labelled']} labelled throws; "
                          f"ARE-Net needs at least 2 (record more episodes)")
     train_rows, test_rows = split(len(labels), cfg.test_fraction, cfg.seed)
 
-    policy = AreNetPolicy(policy_cfg).to(policy_cfg.device)
+    device = processes.device(policy_cfg.device)
+    policy = AreNetPolicy(policy_cfg).to(device)
     # Start from the typical label, not k_max / 2: the first updates then refine per object
     # instead of first pulling every pixel down by a factor of two.
     policy.start_at(float(np.median(labels[train_rows])))
     optimizer = policy_cfg.get_optimizer_preset().build(policy.get_optim_params())
     scheduler = policy_cfg.get_scheduler_preset().build(optimizer, cfg.steps)
+    model = processes.prepare(policy)  # DDP under accelerate launch: the forward that learns
+    if processes.count > 1:  # each process its own augmentations from here on
+        torch.manual_seed(processes.seed(cfg.seed))
     log_path = out / "train_log.csv"
-    with open(log_path, "w", newline="") as f:
-        csv.writer(f).writerow(["step", "loss", "k_mse", "test_k_mse", "lr"])
-    bar = tqdm(range(1, cfg.steps + 1), desc="ARE-Net", disable=not cfg.progress, dynamic_ncols=True)
+    if main:
+        with open(log_path, "w", newline="") as f:
+            csv.writer(f).writerow(["step", "loss", "k_mse", "test_k_mse", "lr"])
+    bar = tqdm(range(1, cfg.steps + 1), desc="ARE-Net", disable=not (cfg.progress and main), dynamic_ncols=True)
     running = []
     for step in bar:
         policy.train()
         rows = rng.choice(train_rows, size=min(cfg.batch_size, len(train_rows)), replace=False)
-        batch = batch_from_attempts(attempts, rows, labels, policy_cfg.device)
+        batch = batch_from_attempts(attempts, rows, labels, device)
         if cfg.augment:
             batch = dihedral(batch, int(rng.integers(4)), bool(rng.integers(2)))
-        loss, metrics = policy.forward(batch)
+        loss, metrics = model(batch)
         optimizer.zero_grad()
-        loss.backward()
+        processes.backward(loss)
         torch.nn.utils.clip_grad_norm_(policy.parameters(), policy_cfg.grad_clip_norm)
         optimizer.step()
         scheduler.step()
         running.append((metrics["loss"], metrics["k_mse"]))
-        if step % cfg.log_every == 0 or step == cfg.steps:
+        if main and (step % cfg.log_every == 0 or step == cfg.steps):
             loss_avg, mse_avg = np.mean(running, axis=0)
             running = []
             lr = optimizer.param_groups[0]["lr"]
@@ -227,7 +237,7 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
             bar.set_postfix(loss=f"{loss_avg:.2e}", k_mse=f"{mse_avg:.2e}", test=f"{test_mse:.2e}", lr=f"{lr:.1e}")
             with open(log_path, "a", newline="") as f:
                 csv.writer(f).writerow([step, loss_avg, mse_avg, test_mse, lr])
-        if step % cfg.save_every == 0 or step == cfg.steps:
+        if main and (step % cfg.save_every == 0 or step == cfg.steps):
             policy.save_pretrained(out / "checkpoints" / "last")
     predicted = evaluate_k(policy, attempts, labels, test_rows)
     test_mse = float(np.mean((predicted - labels[test_rows]) ** 2)) if len(test_rows) else float("nan")
@@ -241,8 +251,10 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg) -> dict:
         "command": " ".join(["cgtl-train", *sys.argv[1:]]) if Path(sys.argv[0]).name == "cgtl-train" else None,
         "encoder_resolution": policy_cfg.encoder_resolution, "backbone": policy_cfg.backbone,
     }
-    (out / "checkpoints" / "last" / "train_info.json").write_text(json.dumps(result, indent=1))
-    (out / "metrics.json").write_text(json.dumps(result, indent=1))
+    if main:
+        (out / "checkpoints" / "last" / "train_info.json").write_text(json.dumps(result, indent=1))
+        (out / "metrics.json").write_text(json.dumps(result, indent=1))
+    processes.wait()  # the checkpoint is whole before any process reads it
     return result
 
 

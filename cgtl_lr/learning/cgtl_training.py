@@ -14,10 +14,15 @@ Checkpoints (`output_dir/checkpoints/last`) hold the policy (`save_pretrained`) 
 everything an exact resume needs: target networks, optimizers, schedulers, random states and
 the online replay data. `--resume=true` continues from there to the same result as an
 uninterrupted run with the same seed.
+
+Under `accelerate launch` the run is data-parallel (learning/distributed.py): every process
+trains on its own batches with gradients averaged, process 0 alone acts online, logs and
+writes checkpoints.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import shutil
@@ -35,6 +40,7 @@ from cgtl_lr.learning.checkpoints import load_training_state, online_store_dir, 
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
 from cgtl_lr.learning.logs import RoundLog, TrainLogger
 from cgtl_lr.learning.counterfactual import counterfactual_rewards
+from cgtl_lr.learning.distributed import Processes
 from cgtl_lr.learning.replay import AgentBuffers
 from cgtl_lr.recorders.frames import frame_to_attempt
 from cgtl_lr.rollout.attempt import Attempt
@@ -146,14 +152,16 @@ def throw_channels(policy, cfg: CGTLTrainConfig) -> int:
     return policy.config.compensation_bins if counterfactual and policy.config.compensation else 0
 
 
-def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device) -> AgentBuffers:
-    """Replay buffers from every valid attempt of the offline dataset, in recorded order."""
+def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device, seed: int | None = None) -> AgentBuffers:
+    """Replay buffers from every valid attempt of the offline dataset, in recorded order,
+    sampling with `seed` (default: the run's)."""
     from cgtl_lr.datasets.loading import load_attempts
 
     attempts = load_attempts(root, FRAME_COLUMNS, videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
     n = len(attempts)
     channels = throw_channels(policy, cfg)
-    buffers = AgentBuffers(max(n, 1), attempts.images[S.COLOR].shape[1], cfg.seed, device, channels)
+    buffers = AgentBuffers(max(n, 1), attempts.images[S.COLOR].shape[1], cfg.seed if seed is None else seed,
+                           device, channels)
     rewards = policy.config.reward
     policy.eval()
     for r in range(n):
@@ -205,7 +213,7 @@ def _device_sample(buffer):
 
 
 # ----------------------------------------------------------------------------- the pipeline
-def prepare_are_net(cfg: CGTLTrainConfig, policy, out: Path) -> None:
+def prepare_are_net(cfg: CGTLTrainConfig, policy, out: Path, processes: Processes | None = None) -> None:
     """Fill the policy's ARE-Net: from its checkpoint, or trained here on the offline data."""
     from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy
 
@@ -219,7 +227,7 @@ def prepare_are_net(cfg: CGTLTrainConfig, policy, out: Path) -> None:
         print("training ARE-Net first (no policy.are_net_path given)")
         train_are_net(are_cfg, AreNetConfig(backbone=policy.config.are_backbone,
                                             encoder_resolution=policy.config.are_encoder_resolution,
-                                            device=policy.config.device))
+                                            device=policy.config.device), processes)
         path = str(out / "are_net" / "checkpoints" / "last")
     trained = AreNetPolicy.from_pretrained(path)
     if (trained.config.backbone, trained.config.encoder_resolution) != (
@@ -232,7 +240,7 @@ def prepare_are_net(cfg: CGTLTrainConfig, policy, out: Path) -> None:
     policy.config.are_net_path = str(path)
 
 
-def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
+def train_cgtl(cfg: CGTLTrainConfig, policy_cfg, processes: Processes | None = None) -> dict:
     from tqdm.auto import tqdm
 
     from cgtl_lr.policies.cgtl import POLICY_CLASSES
@@ -242,32 +250,38 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
     from cgtl_lr.rollout import run_session
     from cgtl_lr.sim.env import GraspThrowEnv
 
+    processes = processes or Processes()
+    main = processes.is_main
     out = cfg.resolved_output_dir(policy_cfg.type)
     out.mkdir(parents=True, exist_ok=True)
     ckpt_dir = out / "checkpoints" / "last"
     resuming = cfg.resume and (ckpt_dir / "training_state.pt").exists()
-    torch.manual_seed(cfg.seed)
-    device = torch.device(policy_cfg.device or "cpu")
+    processes.wait()  # every process has seen whether there is a checkpoint to resume
+    torch.manual_seed(cfg.seed)  # the same initial weights in every process
+    device = processes.device(policy_cfg.device)
     cls = POLICY_CLASSES[policy_cfg.type]
     if resuming:
         policy = cls.from_pretrained(str(ckpt_dir))
         policy.config.device = policy_cfg.device
     else:
         policy = cls(policy_cfg)
-        prepare_are_net(cfg, policy, out)
-        # a fresh run's checkpoints start again: an earlier run's online replay chunks go
-        shutil.rmtree(online_store_dir(out), ignore_errors=True)
+        prepare_are_net(cfg, policy, out, processes)
+        if main:  # a fresh run's checkpoints start again: an earlier run's online replay chunks go
+            shutil.rmtree(online_store_dir(out), ignore_errors=True)
     policy.to(device)
     policy.reset(cfg.seed)
-    algo = DoubleDQN(policy, cfg.algorithm)
+    algo = DoubleDQN(policy, cfg.algorithm, processes)
+    if processes.count > 1:  # each process its own augmentations from here on
+        torch.manual_seed(processes.seed(cfg.seed))
     rewards = policy.config.reward
-    (out / "train_config.json").write_text(json.dumps(jsonable(cfg), indent=1))
+    if main:
+        (out / "train_config.json").write_text(json.dumps(jsonable(cfg), indent=1))
 
     root = cfg.dataset.resolved_root()
     print(f"offline data: {root}")
-    offline = offline_buffers(root, policy, cfg, device)
-    online = AgentBuffers(cfg.max_replay_attempts, offline.store.color.shape[1], cfg.seed + 10, device,
-                          throw_channels(policy, cfg))
+    offline = offline_buffers(root, policy, cfg, device, processes.seed(cfg.seed))
+    online = AgentBuffers(cfg.max_replay_attempts, offline.store.color.shape[1], processes.seed(cfg.seed + 10),
+                          device, throw_channels(policy, cfg))
     for b in (offline.grasp, offline.throw, online.grasp, online.throw):
         _device_sample(b)
     progress = {"offline_steps": 0, "online_sessions": 0, "online_attempts": 0,
@@ -278,17 +292,17 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
         progress = state["progress"]
         if "online" in state:
             online.load_state(state["online"], online_store_dir(out))
-        set_rng_state(state["rng"], policy, [offline, online])
+        set_rng_state(state, policy, [offline, online], processes.index)
         print(f"resuming from {ckpt_dir}: {progress['offline_steps']} offline updates, "
               f"{progress['online_sessions']} online sessions")
-    log = TrainLogger(out, resuming)
-    rounds = RoundLog(out, cfg.online.round_attempts)
+    log = TrainLogger(out, resuming, enabled=main)
+    rounds = RoundLog(out, cfg.online.round_attempts, enabled=main)
     start = time.perf_counter()
 
     # ---- offline phase: Double DQN on the recorded attempts -----------------------------
     batches = MixedBatches(offline, None, cfg, learn_grasp_online=True)
     bar = tqdm(total=cfg.offline_steps, initial=progress["offline_steps"], desc=f"{policy.name} offline",
-               disable=not cfg.progress, dynamic_ncols=True)
+               disable=not (cfg.progress and main), dynamic_ncols=True)
     policy.train()
     while progress["offline_steps"] < cfg.offline_steps:
         stats = algo.update(batches)
@@ -301,21 +315,23 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
             log.log({"phase": "offline", "step": step, "attempts": 0,
                      "lr": algo.optimizers["grasp"].param_groups[0]["lr"], **logs})
         if step % cfg.checkpoint_every == 0 or step == cfg.offline_steps:
-            save_checkpoint(out, policy, algo, progress, [offline, online], online)
+            save_checkpoint(out, policy, algo, progress, [offline, online], online, processes)
     bar.close()
 
     # ---- online phase: act in the simulator, record, learn ------------------------------
     if cfg.online.attempts > progress["online_attempts"]:
         online_root = Path(cfg.online.dataset_root) if cfg.online.dataset_root else out / "online_dataset"
         # One journal for the whole phase: the dataset is made whole once, at the end.
-        writer = DatasetWriter(online_root, cfg.online.dataset_repo_id, checkpoint_every=1_000_000)
+        # Process 0 alone acts and records; the others learn from the attempts it shares.
+        writer = DatasetWriter(online_root, cfg.online.dataset_repo_id, checkpoint_every=1_000_000) if main else None
         # Online sessions the training state does not know (a crash after recording one but
         # before its checkpoint) are dropped: data and learning stay in step.
-        writer.discard_journaled(progress["online_sessions"])
-        env = GraspThrowEnv(cfg.online.scene, max_attempts=cfg.online.max_attempts_per_session)
+        if main:
+            writer.discard_journaled(progress["online_sessions"])
+        env = GraspThrowEnv(cfg.online.scene, max_attempts=cfg.online.max_attempts_per_session) if main else None
         mixed = MixedBatches(offline, online, cfg, learn_grasp_online=policy_cfg.grasp_learning_online)
         bar = tqdm(total=cfg.online.attempts, initial=progress["online_attempts"], desc=f"{policy.name} online",
-                   disable=not cfg.progress, dynamic_ncols=True)
+                   disable=not (cfg.progress and main), dynamic_ncols=True)
 
         def learn(attempt: Attempt) -> None:
             channel, counterfactual = method_throw(policy, attempt, throw_channels(policy, cfg) > 0)
@@ -343,28 +359,36 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg) -> dict:
                      **(stats.to_log_dict() if stats else {})})
 
         try:
-            with writer:
-                writer.write_objects_table(env.sim.object_pool)
+            with writer or contextlib.nullcontext():
+                if main:
+                    writer.write_objects_table(env.sim.object_pool)
                 while progress["online_attempts"] < cfg.online.attempts:
                     session = progress["online_sessions"]
                     seed = episode_seed(cfg.seed + 1, session)
                     policy.epsilon = cfg.algorithm.epsilon(progress["online_attempts"])
                     policy.eval()
-                    attempts = run_session(env, policy, seed, capture=True, on_attempt=learn,
-                                           max_failures_in_a_row=cfg.online.max_failures_in_a_row)
-                    writer.write_episode(session, [attempt_to_frame(a, reward=rewards, task=writer.spec.task)
-                                                   for a in attempts])
+                    if main:
+                        attempts = run_session(env, policy, seed, capture=True, on_attempt=processes.lead(learn),
+                                               max_failures_in_a_row=cfg.online.max_failures_in_a_row)
+                        processes.end_session()
+                        writer.write_episode(session, [attempt_to_frame(a, reward=rewards, task=writer.spec.task)
+                                                       for a in attempts])
+                    else:
+                        processes.follow(learn)
                     progress["online_sessions"] += 1
-                    save_checkpoint(out, policy, algo, progress, [offline, online], online)
+                    save_checkpoint(out, policy, algo, progress, [offline, online], online, processes)
         finally:
             bar.close()
-            env.close()
+            if env is not None:
+                env.close()
     log.close()
+    processes.wait()
     result = {"policy": policy.name, "offline_steps": progress["offline_steps"],
               "online_attempts": progress["online_attempts"], "online_sessions": progress["online_sessions"],
               "online_grasp_success": progress["grasps"] / max(1, progress["online_attempts"]),
               "online_throw_success": progress["throw_hits"] / max(1, progress["throws"]),
               "online_rounds": progress.get("rounds", []),
               "seconds": time.perf_counter() - start, "checkpoint": str(ckpt_dir)}
-    (out / "metrics.json").write_text(json.dumps(result, indent=1))
+    if main:
+        (out / "metrics.json").write_text(json.dumps(result, indent=1))
     return result

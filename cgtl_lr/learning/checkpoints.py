@@ -1,5 +1,7 @@
 """Training checkpoints: the policy (`save_pretrained`) and, beside it, everything an exact
-resume needs (target networks, optimizers, schedulers, random states, online replay data)."""
+resume needs (target networks, optimizers, schedulers, random states, online replay data).
+A data-parallel run's checkpoint is written by process 0 and holds every process's random
+state (learning/distributed.py)."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ from pathlib import Path
 
 import torch
 
+from cgtl_lr.learning.distributed import Processes
 from cgtl_lr.learning.replay import AgentBuffers
 
 
@@ -17,7 +20,13 @@ def rng_state(policy, buffers: list[AgentBuffers]) -> dict:
             "buffers": [(b.grasp.get_state(), b.throw.get_state()) for b in buffers]}
 
 
-def set_rng_state(state: dict, policy, buffers: list[AgentBuffers]) -> None:
+def set_rng_state(training_state: dict, policy, buffers: list[AgentBuffers], process: int = 0) -> None:
+    """The random state of process `process` of the run that saved `training_state`; a process
+    that run did not have keeps its own fresh seeds."""
+    by_process = training_state.get("rng_by_process") or [training_state["rng"]]
+    if process >= len(by_process):
+        return
+    state = by_process[process]
     torch.set_rng_state(state["torch"])
     if state.get("cuda") is not None and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda"])
@@ -28,14 +37,22 @@ def set_rng_state(state: dict, policy, buffers: list[AgentBuffers]) -> None:
 
 
 def save_checkpoint(out: Path, policy, algo, progress: dict, buffers: list[AgentBuffers],
-                    online: AgentBuffers | None) -> Path:
-    """`out/checkpoints/last`, whole or absent (written beside it, then renamed)."""
+                    online: AgentBuffers | None, processes: Processes | None = None) -> Path:
+    """`out/checkpoints/last`, whole or absent (written beside it, then renamed); every
+    process calls it, process 0 writes it."""
+    processes = processes or Processes()
     ckpt = out / "checkpoints" / "last"
+    rng = rng_state(policy, buffers)
+    every = processes.gather(rng) if processes.count > 1 else None
+    if not processes.is_main:
+        return ckpt
     tmp = out / "checkpoints" / ".last.tmp"
     if tmp.exists():
         shutil.rmtree(tmp)
     policy.save_pretrained(tmp)
-    state = {"algorithm": algo.training_state(), "progress": progress, "rng": rng_state(policy, buffers)}
+    state = {"algorithm": algo.training_state(), "progress": progress, "rng": rng}
+    if every is not None:
+        state["rng_by_process"] = every
     if online is not None:  # its observations: append-only chunks beside `last` (written once)
         state["online"] = online.state(online_store_dir(out))
     torch.save(state, tmp / "training_state.pt")

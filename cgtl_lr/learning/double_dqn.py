@@ -38,6 +38,7 @@ from lerobot.rl.algorithms.base import RLAlgorithm
 from lerobot.rl.algorithms.configs import RLAlgorithmConfig, TrainingStats
 
 from cgtl_lr.datasets import schema as S
+from cgtl_lr.learning.distributed import AgentLosses, Processes
 from cgtl_lr.learning.replay import q_at
 
 
@@ -122,7 +123,7 @@ class DoubleDQN(RLAlgorithm):
     config_class = DoubleDQNConfig
     name = "double_dqn"
 
-    def __init__(self, policy, config: DoubleDQNConfig):
+    def __init__(self, policy, config: DoubleDQNConfig, processes: Processes | None = None):
         self.policy = policy
         self.config = config
         # The CPU G-Net learns from patches around the executed grasps (far cheaper than maps)
@@ -142,6 +143,9 @@ class DoubleDQN(RLAlgorithm):
         self.target_mtc = copy.deepcopy(policy.mtc).requires_grad_(False) if policy.mtc is not None else None
         self.optimizers = self.make_optimizers_and_scheduler()
         self.updates = 0
+        # The losses' gradient-carrying passes, in DDP under `accelerate launch` (distributed.py)
+        self.processes = processes or Processes()
+        self.agent_losses = self.processes.prepare(AgentLosses(self))
 
     def make_optimizers_and_scheduler(self) -> dict:
         p = self.policy.config
@@ -267,7 +271,7 @@ class DoubleDQN(RLAlgorithm):
     def _step(self, name: str, loss: torch.Tensor, params) -> float:
         opt = self.optimizers[name]
         opt.zero_grad()
-        loss.backward()
+        self.processes.backward(loss)
         norm = torch.nn.utils.clip_grad_norm_(params, self.policy.config.grad_clip_norm)
         opt.step()
         self.schedulers[name].step()
@@ -279,13 +283,13 @@ class DoubleDQN(RLAlgorithm):
         stats = TrainingStats()
         if batches.get("grasp") is not None:
             with self.policy.autocast():  # the policy's precision (losses come out in float32)
-                loss, info = self.grasp_loss(batches["grasp"])
+                loss, info = self.agent_losses("grasp", batches["grasp"])
             stats.grad_norms["grasp"] = self._step("grasp", loss, self.policy.gnet.parameters())
             stats.losses.update({"grasp_loss": info.pop("grasp_loss")})
             stats.extra.update(info)
         if batches.get("throw") is not None and self.policy.mtc is not None:
             with self.policy.autocast():
-                loss, info = self.throw_loss(batches["throw"])
+                loss, info = self.agent_losses("throw", batches["throw"])
             stats.grad_norms["throw"] = self._step("throw", loss, self.policy.mtc.parameters())
             stats.losses.update({"throw_loss": info.pop("throw_loss")})
             stats.extra.update(info)

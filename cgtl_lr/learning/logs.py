@@ -18,9 +18,10 @@ class RoundLog:
 
     fields = ["round", "attempts", "grasps", "throws", "hits", "grasp_success", "throw_success", "epsilon"]
 
-    def __init__(self, out: Path, round_attempts: int):
+    def __init__(self, out: Path, round_attempts: int, enabled: bool = True):
         self.path, self.figure = out / "online_rounds.csv", out / "online_rounds.png"
         self.round_attempts = max(1, round_attempts)
+        self.enabled = enabled  # False: counts rounds, writes nothing (a data-parallel run's other processes)
 
     def add(self, progress: dict, attempt: Attempt, epsilon: float) -> None:
         r = progress.setdefault("round", {"attempts": 0, "grasps": 0, "throws": 0, "hits": 0})
@@ -34,7 +35,8 @@ class RoundLog:
                            "throw_success": r["hits"] / r["throws"] if r["throws"] else float("nan"),
                            "epsilon": epsilon})
             progress["round"] = {"attempts": 0, "grasps": 0, "throws": 0, "hits": 0}
-            self.write(rounds)
+            if self.enabled:
+                self.write(rounds)
 
     def write(self, rounds: list[dict]) -> None:
         with open(self.path, "w", newline="") as f:
@@ -68,9 +70,12 @@ def plot_rounds(rounds: list[dict], path: Path) -> None:
 
 
 class TrainLogger:
-    def __init__(self, out: Path, resume: bool):
+    def __init__(self, out: Path, resume: bool, enabled: bool = True):
         from torch.utils.tensorboard import SummaryWriter
 
+        self.enabled = enabled  # False: logs nothing (a data-parallel run's other processes)
+        if not enabled:
+            return
         self.csv_path = out / "train_log.csv"
         self.fields = ["phase", "step", "attempts", "grasp_loss", "throw_loss", "grasp_q",
                        "grasp_success", "throw_success", "epsilon", "lr"]
@@ -80,6 +85,8 @@ class TrainLogger:
         self.tb = SummaryWriter(str(out / "tensorboard"))
 
     def log(self, row: dict) -> None:
+        if not self.enabled:
+            return
         with open(self.csv_path, "a", newline="") as f:
             csv.writer(f).writerow([row.get(k, "") for k in self.fields])
         for k, v in row.items():
@@ -87,4 +94,5 @@ class TrainLogger:
                 self.tb.add_scalar(f"{row['phase']}/{k}", v, row["step"])
 
     def close(self) -> None:
-        self.tb.close()
+        if self.enabled:
+            self.tb.close()

@@ -9,6 +9,9 @@ The policy type (`--policy.type=`, or else `policy.type` in the file) picks the 
 `are_net` trains ARE-Net alone; every CGTL-family type (cgtl, cgtl_i, cgtl_minus, g_ltr, g_ipe,
 rpgt, cgtl_1 ... cgtl_4) runs ARE-Net (loaded or trained), then Double DQN offline and online.
 The run goes to outputs/train/<policy.type> unless `--output_dir` is given.
+
+Data-parallel on several GPUs or machines (learning/distributed.py; README: "Past one machine"):
+    accelerate launch --num_processes=N [--multi_gpu] -m cgtl_lr.scripts.train --config ...
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import cgtl_lr.policies.are_net  # noqa: F401  (registers the are_net config typ
 import cgtl_lr.policies.cgtl  # noqa: F401  (registers the CGTL-family config types)
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
 from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline as CGTLTrain, train_cgtl
+from cgtl_lr.learning.distributed import Processes, local_processes
 from cgtl_lr.scripts._exit import exit_now
 from cgtl_lr.utils.threads import configure_torch_threads
 from cgtl_lr.scripts.flags import FlagError, parse_flags
@@ -91,7 +95,8 @@ def config_class(kind: str) -> type:
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     argv = normalise_args(list(sys.argv[1:] if argv is None else argv))
-    configure_torch_threads()  # one torch process: every core (CGTL_TORCH_THREADS overrides)
+    # each of this machine's training processes its share of the cores (CGTL_TORCH_THREADS overrides)
+    configure_torch_threads(local_processes())
     try:
         kind = policy_type(argv)
     except (FileNotFoundError, ValueError) as exc:
@@ -106,9 +111,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         cfg = parse_flags(config_class(kind), argv)
+        processes = Processes.launched()  # one, or those of `accelerate launch`
         if kind == "are_net":
-            return report_are_net(cfg, train_are_net(cfg, cfg.policy))
-        return report_cgtl(train_cgtl(cfg, cfg.policy))
+            result = train_are_net(cfg, cfg.policy, processes)
+            return report_are_net(cfg, result) if processes.is_main else 0
+        result = train_cgtl(cfg, cfg.policy, processes)
+        return report_cgtl(result) if processes.is_main else 0
     except (FlagError, ValueError, FileNotFoundError, KeyError) as exc:
         print(f"cgtl-train: {exc}", file=sys.stderr)
         return 2

@@ -2,7 +2,8 @@
 
     cgtl-record --dataset.repo_id=local/sim_seen --dataset.root=DIR --dataset.num_episodes=10 \\
         --episode.max_attempts=30 --scene.num_objects=8 --scene.objects=seen \\
-        --policy.type=heuristic --seed=0 [--policy.path=CKPT] [--resume=true] [--workers=N]
+        --policy.type=heuristic --seed=0 [--policy.path=CKPT] [--resume=true] [--workers=N] \
+        [--executor=ray [--ray.address=auto|HOST:PORT]]
     cgtl-record --config_path=recorders/sim_seen.yaml [--overrides ...]
 """
 

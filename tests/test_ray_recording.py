@@ -4,6 +4,7 @@ test starts on 127.0.0.1 with 2 CPUs; a task killed mid-shard is retried and res
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -23,7 +24,9 @@ def local_ray(tmp_path_factory):
     in its workers; shut down after the module's tests."""
     from cgtl_lr.recorders.ray_shards import LOOPBACK_ONLY
 
-    os.environ.setdefault(*LOOPBACK_ONLY)  # before ray's first import: Ray stays on 127.0.0.1
+    # Read at ray's first import: then Ray starts on 127.0.0.1, never the machine's own address.
+    assert "ray" not in sys.modules or os.environ.get(LOOPBACK_ONLY[0]) == LOOPBACK_ONLY[1]
+    os.environ[LOOPBACK_ONLY[0]] = LOOPBACK_ONLY[1]
     import ray
     from support.ray_faults import MARKER_ENV
 

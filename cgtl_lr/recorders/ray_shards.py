@@ -66,10 +66,11 @@ def run_on_ray(cfg: RecordConfig, jobs: list[tuple[int, Path, list[int]]],
                progress: Callable[[dict], None]) -> list[dict]:
     """Each (index, shard root, episodes) as a Ray task; their counts, in the jobs' order."""
     ray, started = connect(cfg)
-    from ray.util.queue import Queue
-
-    queue = Queue()
+    queue = None
     try:
+        from ray.util.queue import Queue
+
+        queue = Queue()  # the tasks' progress events (an actor)
         task = ray.remote(num_cpus=cfg.ray.cpus_per_task, max_retries=cfg.ray.max_retries)(record_shard)
         refs = [task.remote(cfg, str(s), shard_repo_id(cfg, i), ids, queue, cfg.ray.cpus_per_task)
                 for i, s, ids in jobs]
@@ -82,7 +83,8 @@ def run_on_ray(cfg: RecordConfig, jobs: list[tuple[int, Path, list[int]]],
             progress(event)
         return [result(ray, ref, i) for ref, (i, _, _) in zip(refs, jobs)]
     finally:
-        queue.shutdown()
+        if queue is not None:
+            queue.shutdown()
         if started:
             ray.shutdown()
 

@@ -176,6 +176,28 @@ def test_bench_tables_in_the_papers_layout(tmp_path):
     assert tsr_ordering(results, "unseen")["holds"] is None  # not every method evaluated there
 
 
+def test_rates_carry_wilson_intervals_and_orderings_newcombes():
+    from cgtl_lr.evaluation.metrics import difference_interval, wilson_interval
+    from cgtl_lr.evaluation.tables import ABLATION_TSR_ORDER, orderings
+
+    lo, hi = wilson_interval(8, 10)  # by hand: (0.8 + 0.192) / 1.384 -/+ 0.6386 / 1.384
+    assert (lo, hi) == (pytest.approx(0.4902, abs=1e-4), pytest.approx(0.9433, abs=1e-4))
+    assert all(math.isnan(x) for x in wilson_interval(0, 0))  # no attempts, no interval
+    d_lo, d_hi = difference_interval(45, 50, 30, 50)  # 0.9 - 0.6 = 0.3
+    assert 0.13 < d_lo < 0.3 < d_hi < 0.45
+    assert ABLATION_TSR_ORDER == ("cgtl", "cgtl_3", "cgtl_4", "cgtl_2", "cgtl_1")  # Table IV's TSR order
+
+    def metrics(hits, throws):
+        return {"totals": {"attempts": 60, "grasps": throws, "throws": throws, "hits": hits}}
+
+    results = {"cgtl": {"seen": metrics(54, 60)}, "cgtl_minus": {"seen": metrics(36, 60)},
+               "g_ltr": {"seen": metrics(34, 60)}}
+    rows = orderings(results, ["seen"])
+    assert [(r["a"], r["b"], r["holds"]) for r in rows] == [("cgtl", "cgtl_minus", True),
+                                                            ("cgtl_minus", "g_ltr", False)]
+    assert rows[0]["diff"] == pytest.approx(0.3) and rows[0]["ci95"][0] > 0
+
+
 def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
     """Every stage of cgtl-bench-paper on one method and a budget of a few updates."""
     from cgtl_lr.evaluation.bench_paper import BenchPaperConfig, run_bench
@@ -187,8 +209,12 @@ def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
                            are_net_steps=1, progress=False)
     summary = run_bench(cfg)
     out = tmp_path / "bench"
-    assert set(summary["results"]) == {"heuristic", "g_ipe"}
-    assert set(summary["results"]["g_ipe"]) == {"seen", "far_position"}  # the far study adds one
+    assert set(summary) == {"preset", "machine", "date", "minutes", "methods", "orderings"}  # one schema
+    assert set(summary["methods"]) == {"heuristic", "g_ipe"}
+    assert set(summary["methods"]["g_ipe"]) == {"seen", "far_position"}  # the far study adds one
+    rate = summary["methods"]["g_ipe"]["seen"]["gsr"]
+    assert set(rate) == {"mean", "std", "ci95"} and rate["ci95"][0] <= rate["mean"] <= rate["ci95"][1]
+    assert summary["orderings"] == []  # no pair of the paper's orderings was evaluated
     for split in ("seen", "far_position"):
         written = json.loads((out / "methods" / "g_ipe" / f"eval_{split}" / "metrics.json").read_text())
         assert written["totals"]["attempts"] == 2 and written["policy_type"] == "g_ipe"
@@ -198,4 +224,4 @@ def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
         assert (out / name).stat().st_size > 5000, name
     assert (out / "far_study.md").read_text().count("\n") == 4  # header, rule, heuristic, G-IPE
     again = run_bench(cfg)  # everything on disk: nothing is trained or evaluated again
-    assert again["results"] == summary["results"] and again["seconds"] < summary["seconds"]
+    assert again["methods"] == summary["methods"] and again["minutes"] <= summary["minutes"]

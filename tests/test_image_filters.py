@@ -10,7 +10,7 @@ from cgtl_lr.policies.cgtl.grasp_fcn import conv
 from cgtl_lr.policies.image_filters import gaussian_blur2d, max_filter2d
 
 
-@pytest.mark.parametrize("size", [(9, 5), (7, 7), (1, 3), (5, 1)])
+@pytest.mark.parametrize("size", [(9, 5), (7, 7), (1, 3), (5, 1), (3, 11), (15, 13)])
 def test_max_filter_is_max_pool(size):
     x = torch.randn(3, 2, 23, 31)
     expected = F.max_pool2d(x, size, stride=1, padding=(size[0] // 2, size[1] // 2))

@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from cgtl_lr.evaluation.runner import EvalSettings
-from cgtl_lr.evaluation.tables import TABLE_I_III_METHODS, ABLATION_METHODS, tsr_ordering, write_tables
+from cgtl_lr.evaluation.tables import (ABLATION_METHODS, TABLE_I_III_METHODS, orderings, rate_summary,
+                                      tsr_ordering, write_tables)
 
 logger = logging.getLogger(__name__)
 
@@ -243,12 +244,25 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
             figure_paths.append(str(out / name))
         except Exception as exc:  # a figure must not lose the tables already written
             logger.warning("%s not written: %s", name, exc)
-    summary = {"preset": cfg.preset, "budget": budget, "seconds": round(seconds, 1), "timings": timings,
-               "tables": str(tables), "figures": figure_paths, "tsr_ordering": ordering,
-               "results": {m: {s: {k: r[k] for k in ("gsr", "tsr", "cr")} for s, r in by.items()}
-                           for m, by in results.items()}}
+    summary = paper_summary(results, cfg.preset, seconds, splits)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "run.json").write_text(json.dumps({"budget": budget, "timings": timings, "tables": str(tables),
+                                              "figures": figure_paths, "tsr_ordering": ordering}, indent=1))
     return summary
+
+
+def paper_summary(results: dict, preset: str, seconds: float, splits) -> dict:
+    """summary.json's one schema (README, "The paper's experiments"): {"preset", "machine",
+    "date", "minutes", "methods": {METHOD: {SPLIT: {"gsr"|"tsr"|"cr": {"mean", "std", "ci95"},
+    "throws"}}}, "orderings": [{"a", "b", "split", "metric", "diff", "ci95", "holds"}]}."""
+    import datetime
+    import os
+    import platform
+
+    return {"preset": preset, "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+            "date": datetime.date.today().isoformat(), "minutes": round(seconds / 60, 1),
+            "methods": {m: {s: rate_summary(r) for s, r in by.items()} for m, by in results.items()},
+            "orderings": orderings(results, [s for s in splits if s != "far_position"])}
 
 
 def _fmt(x) -> str:

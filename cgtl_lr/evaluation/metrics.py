@@ -65,13 +65,43 @@ def mean_std(values: list[float]) -> dict:
     return {"mean": float(finite.mean()), "std": std}
 
 
+Z95 = 1.959963984540054  # the standard normal's 97.5 % point
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> list[float]:
+    """The Wilson score interval [lo, hi] of a rate (95 % by default); [NaN, NaN] for n = 0."""
+    if n == 0:
+        return [math.nan, math.nan]
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [max(0.0, centre - half), min(1.0, centre + half)]
+
+
+def difference_interval(a: int, n_a: int, b: int, n_b: int, z: float = Z95) -> list[float]:
+    """Newcombe's interval [lo, hi] of the difference of two rates a/n_a - b/n_b, from each
+    one's Wilson interval (Newcombe 1998, method 10; 95 % by default)."""
+    if n_a == 0 or n_b == 0:
+        return [math.nan, math.nan]
+    p, q = a / n_a, b / n_b
+    (l1, u1), (l2, u2) = wilson_interval(a, n_a, z), wilson_interval(b, n_b, z)
+    return [p - q - math.sqrt((p - l1) ** 2 + (u2 - q) ** 2), p - q + math.sqrt((u1 - p) ** 2 + (q - l2) ** 2)]
+
+
+RATE_COUNTS = {"gsr": ("grasps", "attempts"), "tsr": ("hits", "throws"), "cr": ("hits", "attempts")}
+
+
 def summarize(outcomes: list[Outcome]) -> dict:
-    """The metrics of an evaluation: rates per round, their mean and spread, rows per object."""
+    """The metrics of an evaluation: rates per round, their mean and spread (and the Wilson 95 %
+    interval of the rate over all attempts, `ci95`), rows per object."""
     rounds = sorted({o.round for o in outcomes})
     per_round = [dict(rates([o for o in outcomes if o.round == r]), round=r) for r in rounds]
-    summary = {name: mean_std([row[name] for row in per_round]) for name in ("gsr", "tsr", "cr")}
+    totals = rates(outcomes)
+    summary = {name: {**mean_std([row[name] for row in per_round]),
+                      "ci95": wilson_interval(totals[RATE_COUNTS[name][0]], totals[RATE_COUNTS[name][1]])}
+               for name in ("gsr", "tsr", "cr")}
     summary["per_round"] = per_round
-    summary["totals"] = rates(outcomes)
+    summary["totals"] = totals
     summary["per_object"] = per_object(outcomes)
     return summary
 

@@ -10,6 +10,8 @@ import csv
 import math
 from pathlib import Path
 
+from cgtl_lr.evaluation.metrics import RATE_COUNTS, difference_interval, wilson_interval
+
 TABLE_I_III_METHODS = ["rpgt", "g_ipe", "g_ltr", "cgtl_minus", "cgtl_i", "cgtl"]
 ABLATION_METHODS = ["cgtl_1", "cgtl_2", "cgtl_3", "cgtl_4", "cgtl"]
 DISPLAY = {"rpgt": "RPGT", "g_ipe": "G-IPE", "g_ltr": "G-LTR", "cgtl_minus": "CGTL⁻",
@@ -36,6 +38,9 @@ PAPER = {
 # Table IV (seen objects, means only) in percent: GSR, TSR, CR.
 PAPER_ABLATION = {"cgtl_1": (76.7, 67.4, 51.7), "cgtl_2": (78.3, 76.6, 60.0),
                   "cgtl_3": (80.0, 83.3, 66.7), "cgtl_4": (80.0, 77.1, 61.7), "cgtl": (85.0, 84.3, 71.7)}
+# The paper's TSR orderings: Tables I-III (seen, unseen, new position) and Table IV (seen).
+PAPER_TSR_ORDER = ("cgtl", "cgtl_minus", "g_ltr", "g_ipe")
+ABLATION_TSR_ORDER = tuple(sorted(PAPER_ABLATION, key=lambda m: -PAPER_ABLATION[m][1]))
 TITLES = {"seen": "Table I: grasping and throwing various (seen) objects",
           "unseen": "Table II: grasping and throwing unseen objects",
           "new_position": "Table III: throwing into a new position (box 10 cm farther)"}
@@ -153,3 +158,39 @@ def tsr_ordering(results: dict, split: str = "seen",
                       "holds": bool(gap > spread)})
     return {"split": split, "pairs": pairs,
             "holds": all(p["holds"] for p in pairs) if all(p["holds"] is not None for p in pairs) else None}
+
+
+def rate_summary(metrics: dict) -> dict:
+    """One evaluation as bench-paper's summary.json keeps it: {"gsr"|"tsr"|"cr": {"mean", "std",
+    "ci95"}, "throws"}; ci95 is the Wilson 95 % interval of the rate over all its attempts."""
+    totals = metrics["totals"]
+    out = {}
+    for name, (num, den) in RATE_COUNTS.items():
+        rate = metrics[name]
+        out[name] = {"mean": rate["mean"], "std": rate["std"],
+                     "ci95": rate.get("ci95") or wilson_interval(totals[num], totals[den])}
+    out["throws"] = totals["throws"]
+    return out
+
+
+def orderings(results: dict, splits, metric: str = "tsr") -> list[dict]:
+    """The paper's orderings as measured: for each neighbouring pair of PAPER_TSR_ORDER (every
+    split) and ABLATION_TSR_ORDER (seen), a's rate minus b's over all attempts, with Newcombe's
+    95 % interval; it `holds` where the interval lies above zero. The methods met the same
+    seeded scenes, and the interval treats them as independent samples (the wider one)."""
+    num, den = RATE_COUNTS[metric]
+    pairs = [(split, order) for split in splits for order in [PAPER_TSR_ORDER]]
+    pairs += [("seen", ABLATION_TSR_ORDER)] if "seen" in splits else []
+    rows = []
+    for split, order in pairs:
+        for a, b in zip(order, order[1:]):
+            ra, rb = results.get(a, {}).get(split), results.get(b, {}).get(split)
+            if not ra or not rb:
+                continue
+            ta, tb = ra["totals"], rb["totals"]
+            if not ta[den] or not tb[den]:
+                continue
+            ci = difference_interval(ta[num], ta[den], tb[num], tb[den])
+            rows.append({"a": a, "b": b, "split": split, "metric": metric,
+                         "diff": ta[num] / ta[den] - tb[num] / tb[den], "ci95": ci, "holds": bool(ci[0] > 0)})
+    return rows

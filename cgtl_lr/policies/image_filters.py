@@ -2,7 +2,8 @@
 
 They give what `F.max_pool2d(x, size, stride=1, padding=size // 2)` and torchvision's
 `gaussian_blur` give (the maximum exactly, the blur to float rounding), as a few shifted
-elementwise operations a direction instead of a window a pixel: on the 18 maps of a bin
+elementwise operations a direction instead of a window a pixel (the maximum in log2(size) + 1
+of them): on the 18 maps of a bin
 (18 x 112 x 112 or 18 x 224 x 224) 20-40x faster on a 2-core CPU (`benchmarks/bench_policy.py`
 times the decision they are part of), and the same on any device.
 """
@@ -29,10 +30,15 @@ def max_filter2d(x: Tensor, size: int | tuple[int, int]) -> Tensor:
         pad = (r, r, 0, 0) if dim == -1 else (0, 0, r, r)
         padded = F.pad(x, pad, value=float("-inf"))
         n = x.shape[dim]
-        out = padded.narrow(dim, 0, n)
-        for shift in range(1, k):
-            out = torch.maximum(out, padded.narrow(dim, shift, n))
-        x = out
+        # windows of 2, 4, 8, ... values by doubling, then the last one from two overlapping
+        # windows (a maximum may count a value twice): log2(k) + 1 passes instead of k - 1
+        width, windows = 1, padded
+        while 2 * width <= k:
+            m = windows.shape[dim] - width
+            windows = torch.maximum(windows.narrow(dim, 0, m), windows.narrow(dim, width, m))
+            width *= 2
+        x = windows.narrow(dim, 0, n) if width == k else torch.maximum(
+            windows.narrow(dim, 0, n), windows.narrow(dim, k - width, n))
     return x
 
 

@@ -9,9 +9,9 @@ Stages already done (their results on disk) are skipped: rerun the command to re
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
+from pathlib import Path
 
 import cgtl_lr  # noqa: F401  (GL backend first)
 import cgtl_lr.policies.are_net  # noqa: F401  (registers the policy config types)
@@ -32,10 +32,13 @@ def main(argv: list[str] | None = None) -> int:
     except (FlagError, ValueError, FileNotFoundError, ObjectSpecError) as exc:
         print(f"cgtl-bench-paper: {exc}", file=sys.stderr)
         return 2
-    print(open(summary["tables"]).read())
-    print(json.dumps(summary["tsr_ordering"], indent=1))
-    print(f"tables, figures and per-method results are in {cfg.output_dir} "
-          f"({summary['seconds'] / 60:.0f} min)")
+    print((Path(cfg.output_dir) / "tables.md").read_text())
+    for row in summary["orderings"]:
+        lo, hi = row["ci95"]
+        print(f"{row['split']:13s} {row['metric'].upper()} {row['a']} > {row['b']}: {100 * row['diff']:+.1f} points "
+              f"(95 % {100 * lo:+.1f} to {100 * hi:+.1f}) {'holds' if row['holds'] else 'not shown'}")
+    print(f"tables, figures, summary.json and per-method results are in {cfg.output_dir} "
+          f"({summary['minutes']:.0f} min)")
     return 0
 
 

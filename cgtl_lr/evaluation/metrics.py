@@ -92,14 +92,12 @@ RATE_COUNTS = {"gsr": ("grasps", "attempts"), "tsr": ("hits", "throws"), "cr": (
 
 
 def summarize(outcomes: list[Outcome]) -> dict:
-    """The metrics of an evaluation: rates per round, their mean and spread (and the Wilson 95 %
-    interval of the rate over all attempts, `ci95`), rows per object."""
+    """The metrics of an evaluation: rates per round, their mean and spread, rows per object
+    (and the totals, from which a rate's interval follows: `wilson_interval`)."""
     rounds = sorted({o.round for o in outcomes})
     per_round = [dict(rates([o for o in outcomes if o.round == r]), round=r) for r in rounds]
     totals = rates(outcomes)
-    summary = {name: {**mean_std([row[name] for row in per_round]),
-                      "ci95": wilson_interval(totals[RATE_COUNTS[name][0]], totals[RATE_COUNTS[name][1]])}
-               for name in ("gsr", "tsr", "cr")}
+    summary = {name: mean_std([row[name] for row in per_round]) for name in ("gsr", "tsr", "cr")}
     summary["per_round"] = per_round
     summary["totals"] = totals
     summary["per_object"] = per_object(outcomes)

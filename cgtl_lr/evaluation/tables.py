@@ -167,8 +167,7 @@ def rate_summary(metrics: dict) -> dict:
     out = {}
     for name, (num, den) in RATE_COUNTS.items():
         rate = metrics[name]
-        out[name] = {"mean": rate["mean"], "std": rate["std"],
-                     "ci95": rate.get("ci95") or wilson_interval(totals[num], totals[den])}
+        out[name] = {"mean": rate["mean"], "std": rate["std"], "ci95": wilson_interval(totals[num], totals[den])}
     out["throws"] = totals["throws"]
     return out
 

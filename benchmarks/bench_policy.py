@@ -93,14 +93,16 @@ def bench_decision(policy, repeats: int, rng) -> dict:
         q_g, g_u, g_p = policy.gnet(color, depth, target)
         if policy.are_net is not None:
             mask = torch.from_numpy(obs["grasp_mask"])[None, None].to(device)
-            parts["ARE-Net"] = timed(lambda: policy.are_net.object_k(policy.are_net.arc_map(color, depth, mass), mask),
-                                     repeats)
+            are = policy.are_net  # as a decision computes it: the features, then k at the object's pixels
+            parts["ARE-Net"] = timed(lambda: are.object_k_from_features(are.image_features(color, depth), mass,
+                                                                         color.shape[-2:], mask.float()), repeats)
             k_u = policy.are_net.image_features(color, depth)
         else:
             k_u = None
         if policy.mtc is not None:
             parts["MTC-Net"] = timed(lambda: policy.mtc(color=color, depth=depth, target_xy=target, mass=mass,
-                                                        g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixel), repeats)
+                                                        g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixel,
+                                                        object_k=torch.tensor([0.02], device=device)), repeats)
     parts["PE-AD"] = timed(lambda: release_speed_with_reason(GEOMETRY["distance"], GEOMETRY["height"], 0.05, 0.04,
                                                              GEOMETRY["elevation"]), repeats)
     return {"total": total, **parts}

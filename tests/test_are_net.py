@@ -133,3 +133,46 @@ def test_backbone_loads_local_weights_and_never_downloads(tmp_path, caplog):
         resnet_trunk("resnet18", str(tmp_path / "missing.pth"))
     with pytest.raises(ValueError, match="backbone: expected one of"):
         resnet_trunk("vgg16")
+
+
+def test_frozen_inference_features_follow_the_eager_trunks_and_their_weights():
+    """At inference the encoder runs a frozen graph of itself (utils/frozen.py): the eager
+    features to float rounding, traced again after the weights change."""
+    from cgtl_lr.policies.backbones import HeightmapEncoder
+
+    torch.manual_seed(0)
+    enc = HeightmapEncoder("resnet18", None, 0.1, 112).eval()
+    color, depth = torch.rand(1, 3, 224, 224), torch.rand(1, 1, 224, 224) * 0.06
+    for _ in range(2):
+        with torch.no_grad():
+            eager = enc.features(color, depth)
+        with torch.inference_mode():
+            frozen = enc(color, depth)
+        assert torch.allclose(frozen, eager, atol=1e-4, rtol=1e-4)
+        with torch.no_grad():
+            enc.color[0].weight.mul_(-1.0)  # a different network: the old graph would be wrong
+    with torch.no_grad():
+        assert not torch.allclose(enc.features(color, depth), eager, atol=1e-2)
+
+
+def test_the_object_k_read_at_its_pixels_is_the_whole_arc_maps_mean_there():
+    """LTR reads the ARC-map at the grasped object's pixels only: the mean of the whole map
+    over the mask (or the grasp patch, for an empty mask), to float rounding."""
+    from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy
+
+    torch.manual_seed(0)
+    net = AreNetPolicy(AreNetConfig(backbone="resnet18", encoder_resolution=112)).eval()
+    with torch.no_grad():
+        for p in net.decoder.parameters():
+            p.add_(0.05 * torch.randn_like(p))  # a map that varies across the object
+    color, depth = torch.rand(2, 3, 224, 224), torch.rand(2, 1, 224, 224) * 0.06
+    mass = torch.tensor([0.02, 0.15])
+    mask = torch.zeros(2, 1, 224, 224)
+    mask[0, 0, 90:130, 0:37] = 1.0  # at the image's edge too
+    pixel = torch.tensor([[100.0, 100.0], [223.0, 5.0]])  # sample 1: no mask, a patch at a corner
+    with torch.no_grad():
+        k_u = net.image_features(color, depth)
+        whole = net.object_k(net.arc_map_from_features(k_u, mass, (224, 224)), mask, pixel)
+        at_pixels = net.object_k_from_features(k_u, mass, (224, 224), mask, pixel)
+    assert float(whole.std()) > 0
+    torch.testing.assert_close(at_pixels, whole, atol=1e-6, rtol=1e-5)

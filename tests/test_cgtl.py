@@ -93,28 +93,65 @@ def test_a_throw_update_leaves_the_frozen_networks_batch_norm_statistics_alone()
         assert all(torch.equal(b, a) for b, a in zip(before, after))
 
 
-def test_mtc_net_learns_a_compensation_for_each_mass():
-    """Counterfactual targets that peak at -0.1 m/s for a 15 g object and at +0.1 m/s for a
-    150 g one, the scene otherwise the same: after 40 throw updates the greedy compensation
-    follows the mass."""
-    policy = small_policy("cgtl")
+def greedy_compensations_after_training(policy, throws) -> list[float]:
+    """The greedy v_c of each of `throws` (mass, LTR's k, the v_c its counterfactual targets
+    peak at), in one scene, after 40 throw updates on them."""
     values = np.asarray(policy.config.compensation_values())
-    store = AttemptStore(4)
+    store = AttemptStore(len(throws))
     obs = observation()
-    buf = TransitionBuffer(store, 4, channels=len(values))
-    for i, (mass, peak) in enumerate([(0.015, -0.1), (0.15, 0.1)] * 2):
+    buf = TransitionBuffer(store, len(throws), channels=len(values))
+    for i, (mass, k, peak) in enumerate(throws):
         store.add(obs["color"], obs["depth"], obs["target"], mass, obs["grasp_mask"])
         curve = np.exp(-np.abs(values - peak) / 0.05).astype(np.float32)
-        buf.add(i, (110, 110, 10), float(curve[10]), -1, True, counterfactual=curve)
-    batch = buf.batch(np.arange(4))
-    algo = DoubleDQN(policy, DoubleDQNConfig(batch_size=4))
+        buf.add(i, (110, 110, 10), float(curve[10]), -1, True, counterfactual=curve, object_k=k)
+    batch = buf.batch(np.arange(len(throws)))
+    algo = DoubleDQN(policy, DoubleDQNConfig(batch_size=len(throws)))
     policy.train()
     for _ in range(40):
         algo.update(iter([{"grasp": None, "throw": batch}]))
     policy.eval()
     with torch.no_grad():
-        q = algo.throw_q(policy.mtc, batch["state"], batch["action"][:, :2])
-    assert values[q.argmax(dim=1).numpy()].tolist() == pytest.approx([-0.1, 0.1, -0.1, 0.1])
+        q = algo.throw_q(policy.mtc, batch["state"], batch["action"][:, :2], batch["complementary_info"]["object_k"])
+    return values[q.argmax(dim=1).numpy()].tolist()
+
+
+def test_mtc_net_learns_a_compensation_for_each_mass():
+    """Counterfactual targets that peak at -0.1 m/s for a 15 g object and at +0.1 m/s for a
+    150 g one (LTR's k unknown), the scene otherwise the same: after 40 throw updates the
+    greedy compensation follows the mass."""
+    nan = float("nan")
+    throws = [(0.015, nan, -0.1), (0.15, nan, 0.1)] * 2
+    assert greedy_compensations_after_training(small_policy("cgtl"), throws) == pytest.approx([-0.1, 0.1, -0.1, 0.1])
+
+
+def test_mtc_net_tells_objects_of_one_mass_apart_by_their_drag():
+    """Two 15 g objects in the same scene, one with LTR's k = 0.002 N s/m and one with 0.02,
+    whose counterfactual targets peak at -0.1 and +0.1 m/s: after 40 throw updates the greedy
+    compensation follows the drag. Without the drag shortcut the two are the same input."""
+    policy = small_policy("cgtl")
+    assert policy.mtc.drag_head is not None
+    throws = [(0.015, 0.002, -0.1), (0.015, 0.02, 0.1)] * 2
+    assert greedy_compensations_after_training(policy, throws) == pytest.approx([-0.1, 0.1, -0.1, 0.1])
+
+
+def test_a_checkpoint_saved_without_the_drag_shortcut_acts_as_before(tmp_path):
+    """The shortcut starts at zero: a policy whose saved weights lack it (trained before it
+    existed, e.g. outputs/train/cgtl_r5) loads and scores every compensation as it did."""
+    from safetensors.torch import load_file, save_file
+
+    policy = small_policy("cgtl")
+    with torch.no_grad():
+        for name, p in policy.mtc.named_parameters():
+            if not name.startswith("drag_head"):
+                p.add_(0.01 * torch.randn_like(p))
+    obs = observation()
+    grasp = policy.choose_grasp(obs)
+    before = policy.throw_values(obs, grasp)
+    policy.save_pretrained(tmp_path)
+    weights = tmp_path / "model.safetensors"
+    save_file({k: v for k, v in load_file(weights).items() if "drag_head" not in k}, weights)
+    again = type(policy).from_pretrained(str(tmp_path)).eval()
+    assert np.allclose(again.throw_values(obs, grasp), before, atol=1e-5)
 
 
 def test_conservative_gap_is_logsumexp_over_allowed_actions_minus_the_data_action():
@@ -267,7 +304,9 @@ def test_mtc_net_read_at_pixels_gives_its_full_map_there():
         q_g, g_u, g_p = policy.gnet(color, depth, target)
         k_u = policy.are_net.image_features(color, depth).float()
         inputs = dict(color=color, depth=depth, target_xy=target, mass=mass, g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u)
-        full, at = policy.mtc(**inputs), policy.mtc(**inputs, at=pixels)
+        k_map = torch.rand(n, 224, 224) * 0.05  # the drag shortcut's k, per pixel for whole maps
+        full = policy.mtc(**inputs, object_k=k_map)
+        at = policy.mtc(**inputs, at=pixels, object_k=k_map[torch.arange(n), pixels[:, 1], pixels[:, 0]])
         assert policy.mtc.read_windows(pixels, g_u.shape[-1], 224, policy.mtc.FUSION_REACH) is not None  # windowed
     torch.testing.assert_close(at, full[torch.arange(n), :, pixels[:, 1], pixels[:, 0]], atol=1e-5, rtol=1e-5)
     assert float(full.std()) > 1e-3

@@ -225,3 +225,23 @@ def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
     assert (out / "far_study.md").read_text().count("\n") == 4  # header, rule, heuristic, G-IPE
     again = run_bench(cfg)  # everything on disk: nothing is trained or evaluated again
     assert again["methods"] == summary["methods"] and again["minutes"] <= summary["minutes"]
+
+
+def test_the_far_studys_shift_is_a_welch_interval_that_can_hold_or_not():
+    from scipy import stats
+
+    import numpy as np
+
+    from cgtl_lr.evaluation.metrics import mean_shift
+
+    near = [0.010, 0.012, 0.008, 0.011, 0.009]
+    far = [0.030, 0.034, 0.028, 0.031, 0.033]
+    moved = mean_shift(near, far)
+    assert moved["diff"] == pytest.approx(0.0312 - 0.010)
+    t = stats.t.ppf(0.975, stats.ttest_ind(far, near, equal_var=False).df)
+    se = np.sqrt(np.var(near, ddof=1) / 5 + np.var(far, ddof=1) / 5)
+    assert moved["ci95"] == pytest.approx([moved["diff"] - t * se, moved["diff"] + t * se])
+    assert moved["holds"]
+    same = mean_shift(near, [0.011, 0.009, 0.012, 0.008, 0.010])
+    assert same["ci95"][0] < 0 < same["ci95"][1] and not same["holds"]
+    assert np.isnan(mean_shift([0.01], far)["diff"])  # one grasp near: no interval

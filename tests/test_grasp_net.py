@@ -229,3 +229,13 @@ def test_a_short_training_run_grasps_better_than_random_object_pixels(tmp_path):
     sim.close()
     assert np.mean(greedy) >= np.mean(random_pixel) + 0.2, (greedy, random_pixel)
     assert np.mean(on_object) >= 0.5 > 2 * np.mean(share), (on_object, np.mean(share))
+
+
+def test_boolean_views_turned_back_by_a_gather_are_the_nearest_sampling():
+    from cgtl_lr.policies.grasp_geometry import unrotated_maps, unrotated_masks
+
+    torch.manual_seed(0)
+    for b in (1, 2):
+        views = torch.rand(b * 18, 1, 112, 112) > 0.5
+        expected = unrotated_maps(views.float(), 18, 224, 224, mode="nearest") > 0.5
+        assert torch.equal(unrotated_masks(views, 18, 224, 224), expected)

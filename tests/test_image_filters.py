@@ -45,3 +45,23 @@ def test_folded_batch_norm_at_inference():
     # where a gradient may be wanted the layers run unfolded, and the gradient reaches them
     block(x).sum().backward()
     assert block[0].weight.grad is not None and block[0].weight.grad.abs().sum() > 0
+
+
+def test_folded_weights_follow_every_change_of_the_weights_and_statistics():
+    """The folded weights are cached: an optimiser step (in place) or new running statistics
+    must fold again, or inference would use stale weights."""
+    torch.manual_seed(0)
+    block = conv(4, 8).eval()
+    x = torch.randn(2, 4, 12, 12)
+
+    def plain():
+        return block[2](block[1](block[0](x)))
+
+    with torch.inference_mode():
+        block(x)
+    for change in (lambda: block[0].weight.add_(0.1), lambda: block[1].running_var.mul_(2.0),
+                   lambda: block[1].bias.sub_(0.3)):
+        with torch.no_grad():
+            change()
+        with torch.inference_mode():
+            assert torch.allclose(block(x), plain(), atol=1e-5)

@@ -238,7 +238,8 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
     figure_paths = []
     for name, make in (("fig6_training_curves.png", lambda p: figures.training_curves(out / "methods", cfg.methods, p)),
                        ("fig7_maps.png", lambda p: figures.scene_maps(out / "methods", cfg.methods, p, seed=cfg.seed)),
-                       ("far_study.png", lambda p: figures.far_study(results, p, out / "far_study.md"))):
+                       ("far_study.png", lambda p: figures.far_study(results, p, out / "far_study.md",
+                                                                     stick_offsets(out, results)))):
         try:
             make(out / name)
             figure_paths.append(str(out / name))
@@ -249,6 +250,26 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
     (out / "run.json").write_text(json.dumps({"budget": budget, "timings": timings, "tables": str(tables),
                                               "figures": figure_paths, "tsr_ordering": ordering}, indent=1))
     return summary
+
+
+def stick_offsets(out: Path, results: dict) -> dict:
+    """{method: {"near" | "far": grasp offsets from the CoM [m]}}: each grasp of a stick-shaped
+    object in the method's seen and far_position evaluations (their attempts.csv)."""
+    import csv
+
+    from cgtl_lr.evaluation.figures import stick_objects
+
+    sticks, found = stick_objects(), {}
+    for method, by_split in results.items():
+        if not {"seen", "far_position"} <= set(by_split):
+            continue
+        found[method] = {}
+        for label, split in (("near", "seen"), ("far", "far_position")):
+            path = out / "methods" / method / f"eval_{split}" / "attempts.csv"
+            rows = list(csv.DictReader(path.open())) if path.is_file() else []
+            found[method][label] = [float(r["grasp_offset_from_com"]) for r in rows
+                                    if r["object"] in sticks and r["grasp_offset_from_com"] not in ("", "nan")]
+    return found
 
 
 def paper_summary(results: dict, preset: str, seconds: float, splits) -> dict:

@@ -97,12 +97,21 @@ def scene_maps(methods_dir: Path, methods: list[str], path: Path, *, seed: int =
     return save_figure(fig, path, dpi=110)
 
 
-def far_study(results: dict, path: Path, table_path: Path | None = None) -> Path:
-    """Where each method grasps stick-shaped objects (distance from the centre of mass) with
-    the box near (seen split) and far (far_position), and how many of those throws hit."""
+def stick_objects() -> set[str]:
+    """The seen objects tagged stick-shaped (the far study's, paper Fig. 8)."""
     from cgtl_lr.sim.objects import load_object_set
 
-    sticks = {o.name for o in load_object_set("seen") if "stick" in o.tags}
+    return {o.name for o in load_object_set("seen") if "stick" in o.tags}
+
+
+def far_study(results: dict, path: Path, table_path: Path | None = None, offsets: dict | None = None) -> Path:
+    """Where each method grasps stick-shaped objects (distance from the centre of mass) with
+    the box near (seen split) and far (far_position), and how many of those throws hit.
+    `offsets` {method: {"near" | "far": [m, ...]}}: each grasp's offset, for the shift's 95 %
+    interval (`metrics.mean_shift`) in the table."""
+    from cgtl_lr.evaluation.metrics import mean_shift
+
+    sticks = stick_objects()
     rows = []
     for method, by_split in results.items():
         if "far_position" not in by_split or "seen" not in by_split:
@@ -117,6 +126,8 @@ def far_study(results: dict, path: Path, table_path: Path | None = None) -> Path
             row[f"{label}_stick_grasps"] = grasps
             row[f"{label}_offset_cm"] = 100 * sum(offsets) / grasps if grasps and offsets else math.nan
             row[f"{label}_tsr"] = (by_split[split]["tsr"]["mean"])
+        mine = (offsets or {}).get(method)
+        row["shift"] = mean_shift(mine["near"], mine["far"]) if mine else None
         rows.append(row)
     if not rows:
         raise ValueError("far study: no method was evaluated on both the seen and the far_position split")
@@ -133,11 +144,15 @@ def far_study(results: dict, path: Path, table_path: Path | None = None) -> Path
     save_figure(fig, path, dpi=120)
     if table_path is not None:
         lines = ["| method | near: stick grasps | near: offset from CoM | far: stick grasps | "
-                 "far: offset from CoM | far: TSR |", "|---|---|---|---|---|---|"]
+                 "far: offset from CoM | far: TSR | far − near [95 % interval] |", "|---|---|---|---|---|---|---|"]
         for r in rows:
+            shift = r["shift"]
+            moved = "–" if shift is None or _nan(shift["diff"]) else (
+                f"{100 * shift['diff']:+.1f} cm [{100 * shift['ci95'][0]:+.1f}, {100 * shift['ci95'][1]:+.1f}]"
+                + (" (larger than its interval)" if shift["holds"] else " (within its interval)"))
             lines.append(f"| {r['method']} | {r['near_stick_grasps']} | {_cm(r['near_offset_cm'])} | "
                          f"{r['far_stick_grasps']} | {_cm(r['far_offset_cm'])} | "
-                         f"{'–' if r['far_tsr'] is None else f'{100 * r['far_tsr']:.1f}%'} |")
+                         f"{'–' if r['far_tsr'] is None else f'{100 * r['far_tsr']:.1f}%'} | {moved} |")
         table_path.write_text("\n".join(lines) + "\n")
     return path
 

@@ -91,6 +91,23 @@ def difference_interval(a: int, n_a: int, b: int, n_b: int, z: float = Z95) -> l
 RATE_COUNTS = {"gsr": ("grasps", "attempts"), "tsr": ("hits", "throws"), "cr": ("hits", "attempts")}
 
 
+def mean_shift(before: list[float], after: list[float], confidence: float = 0.95) -> dict:
+    """mean(after) - mean(before) with its Welch t interval (unequal variances; scipy), and
+    whether the interval excludes zero (`holds`); NaN with fewer than two values on a side."""
+    from scipy import stats
+
+    a, b = np.asarray(before, float), np.asarray(after, float)
+    out = {"before": float(a.mean()) if len(a) else math.nan, "after": float(b.mean()) if len(b) else math.nan,
+           "n_before": int(len(a)), "n_after": int(len(b)), "diff": math.nan, "ci95": [math.nan, math.nan],
+           "holds": False}
+    if len(a) < 2 or len(b) < 2:
+        return out
+    interval = stats.ttest_ind(b, a, equal_var=False).confidence_interval(confidence)
+    lo, hi = float(interval.low), float(interval.high)
+    out.update(diff=float(b.mean() - a.mean()), ci95=[lo, hi], holds=bool(lo > 0 or hi < 0))
+    return out
+
+
 def summarize(outcomes: list[Outcome]) -> dict:
     """The metrics of an evaluation: rates per round, their mean and spread, rows per object
     (and the totals, from which a rate's interval follows: `wilson_interval`)."""

@@ -125,25 +125,35 @@ def compensation_index(policy_cfg, speed: float, reference: float) -> int:
     return i if abs(values[i] - want) <= step / 2 + 1e-9 else -1
 
 
+@dataclass
+class MethodThrow:
+    """A recorded throw in a method's actions (`method_throw`)."""
+
+    channel: int = -1  # the Q_t channel of its commanded speed; -1 outside the bins
+    counterfactual: np.ndarray | None = None  # the reward each channel would have earned
+    object_k: float = float("nan")  # LTR's k of the thrown object (NaN without LTR)
+
+
 @torch.no_grad()
-def method_throw(policy, attempt: Attempt, counterfactual: bool = True) -> tuple[int, np.ndarray | None]:
-    """The Q_t channel of a throw in this method's actions (the commanded speed minus the
-    method's own reference v_r for that throw; -1 outside the bins) and, with `counterfactual`,
-    the reward each channel would have earned (one rule for recorded and online attempts)."""
+def method_throw(policy, attempt: Attempt, counterfactual: bool = True) -> MethodThrow:
+    """A throw in this method's actions: its Q_t channel (the commanded speed minus the
+    method's own reference v_r for that throw; -1 outside the bins), with `counterfactual` the
+    reward each channel would have earned, and LTR's k of the object (one rule for recorded
+    and online attempts)."""
     if not (attempt.thrown and policy.config.compensation):
-        return -1, None
-    v_r = policy.reference_speed(attempt.throw_observation(), attempt.grasp, attempt.throw_geometry())
+        return MethodThrow()
+    v_r, k = policy.throw_reference(attempt.throw_observation(), attempt.grasp, attempt.throw_geometry())
     channel = compensation_index(policy.config, attempt.throw.speed, v_r)
     if not counterfactual:
-        return channel, None
+        return MethodThrow(channel, None, k)
     values = np.asarray(policy.config.compensation_values())
     speeds = values if policy.config.reference == "none" else v_r + values
-    return channel, counterfactual_rewards(attempt, speeds, policy.config.reward)
+    return MethodThrow(channel, counterfactual_rewards(attempt, speeds, policy.config.reward), k)
 
 
 def method_compensation(policy, attempt: Attempt) -> int:
     """The Q_t channel of a throw in this method's actions (see `method_throw`)."""
-    return method_throw(policy, attempt, counterfactual=False)[0]
+    return method_throw(policy, attempt, counterfactual=False).channel
 
 
 def throw_channels(policy, cfg: CGTLTrainConfig) -> int:
@@ -166,8 +176,9 @@ def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device, seed: int 
     policy.eval()
     for r in range(n):
         attempt = frame_to_attempt(attempts.frame(r))
-        channel, counterfactual = method_throw(policy, attempt, channels > 0)
-        buffers.add_attempt(attempt, rewards, compensation=channel, counterfactual=counterfactual)
+        throw = method_throw(policy, attempt, channels > 0)
+        buffers.add_attempt(attempt, rewards, compensation=throw.channel, counterfactual=throw.counterfactual,
+                            object_k=throw.object_k)
     logger.info("offline replay: %d attempts, %d grasp and %d throw transitions (%.1f MB)",
                 n, len(buffers.grasp), len(buffers.throw), buffers.store.nbytes / 1e6)
     return buffers
@@ -345,10 +356,10 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg, processes: Processes | None = N
                    disable=not (cfg.progress and main), dynamic_ncols=True)
 
         def learn(attempt: Attempt) -> None:
-            channel, counterfactual = method_throw(policy, attempt, throw_channels(policy, cfg) > 0)
+            throw = method_throw(policy, attempt, throw_channels(policy, cfg) > 0)
             stored = online.store.size
-            online.add_attempt(attempt, rewards, compensation=channel, counterfactual=counterfactual,
-                               learn_grasp=policy_cfg.grasp_learning_online)
+            online.add_attempt(attempt, rewards, compensation=throw.channel, counterfactual=throw.counterfactual,
+                               object_k=throw.object_k, learn_grasp=policy_cfg.grasp_learning_online)
             store_are_features(online, algo, start=stored)
             progress["online_attempts"] += 1
             progress["grasps"] += attempt.valid and attempt.grasp_success

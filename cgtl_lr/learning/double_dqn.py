@@ -39,7 +39,7 @@ from lerobot.rl.algorithms.configs import RLAlgorithmConfig, TrainingStats
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.learning.distributed import AgentLosses, Processes
-from cgtl_lr.learning.replay import ARE_FEATURES, q_at
+from cgtl_lr.learning.replay import ARE_FEATURES, OBJECT_K, q_at
 
 
 # States whose whole G-Net maps a throw step computes in one pass on a CPU: 8 at once took
@@ -237,12 +237,14 @@ class DoubleDQN(RLAlgorithm):
         return gnet.patch_logits(s.get(S.COLOR), s[S.DEPTH], s[S.TARGET][:, :2], pixel, angle, mirror)
 
     # ---------------------------------------------------------------- the throw agent
-    def throw_q(self, mtc, state: dict, pixels: torch.Tensor | None = None) -> torch.Tensor:
+    def throw_q(self, mtc, state: dict, pixels: torch.Tensor | None = None,
+                object_k: torch.Tensor | None = None) -> torch.Tensor:
         """Q_t maps (B, K, H, W), or (B, K) at `pixels` (B, 2) = (u, v) (what a step needs, at a
         fraction of the maps' cost); G-Net (and ARE-Net) features are inputs, without gradient (frozen), and
         computed as at a decision: G-Net in eval mode, so that its batch norm neither uses nor
         updates statistics of the throw batch's whole maps (it learns from grasp patches; the
-        running statistics mixed with whole maps cost the grasp agent its skill online)."""
+        running statistics mixed with whole maps cost the grasp agent its skill online).
+        `object_k` (B,): LTR's k of each throw's object, for MTC-Net's drag shortcut."""
         p = self.policy
         color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
         with torch.no_grad(), evaluating(p.gnet):
@@ -254,12 +256,15 @@ class DoubleDQN(RLAlgorithm):
             k_u = None
             if p.config.mtc_uses_are_features:  # stored with the replay (frozen), else computed
                 k_u = state[ARE_FEATURES] if ARE_FEATURES in state else p.are_net.image_features(color, depth)
+        if object_k is None and mtc.drag_head is not None:  # not known: the shortcut adds nothing
+            object_k = torch.full((len(color),), float("nan"), device=color.device)
         return mtc(color=color, depth=depth, target_xy=target, mass=state[S.MASS],
-                   g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixels)
+                   g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixels, object_k=object_k)
 
     def throw_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
         a = batch["action"]
-        q_all = self.throw_q(self.policy.mtc, batch["state"], a[:, :2])  # (B, K) at the grasp pixels
+        object_k = (batch.get("complementary_info") or {}).get(OBJECT_K)
+        q_all = self.throw_q(self.policy.mtc, batch["state"], a[:, :2], object_k)  # (B, K) at the grasp pixels
         q_sa = q_all.gather(1, a[:, 2:3]).squeeze(1)
         with torch.no_grad():
             y = batch["reward"].clone()
@@ -267,8 +272,8 @@ class DoubleDQN(RLAlgorithm):
                 s_next = batch["next_state"]
                 k = self.policy.config.compensation_bins
                 # the next grasp pixel is not known here: value the next state at the same pixel
-                online = self.throw_q(self.policy.mtc, s_next, a[:, :2])
-                target = self.throw_q(self.target_mtc, s_next, a[:, :2])
+                online = self.throw_q(self.policy.mtc, s_next, a[:, :2], object_k)
+                target = self.throw_q(self.target_mtc, s_next, a[:, :2], object_k)
                 y = double_dqn_target(batch["reward"], batch["done"], self.config.gamma_throw,
                                       online.reshape(-1, k), target.reshape(-1, k))
         counterfactual = (batch.get("complementary_info") or {}).get("counterfactual_reward")

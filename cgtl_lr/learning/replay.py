@@ -23,6 +23,8 @@ DEPTH_UNIT = 1e-4  # m per stored depth level (uint16: 0 - 6.5 m)
 # policy, so they are computed once an attempt (`AgentBuffers.fill_features`), not every update.
 ARE_FEATURES = "are_features"
 STORE_FIELDS = ("color", "depth", "target", "mass", "mask")
+# complementary_info's key for LTR's k of each throw's object (`TransitionBuffer.object_k`)
+OBJECT_K = "object_k"
 
 
 def _store_chunks(store_dir: Path | None) -> list[tuple[Path, int]]:
@@ -109,6 +111,9 @@ class TransitionBuffer:
         self.reward = np.zeros(capacity, np.float32)
         self.done = np.zeros(capacity, np.bool_)
         self.counterfactual = np.full((capacity, channels), np.nan, np.float32) if channels else None
+        # LTR's k of the grasped object at each throw [N s/m] (NaN: none), what MTC-Net's drag
+        # shortcut reads; batches carry it in complementary_info["object_k"]
+        self.object_k = np.full(capacity, np.nan, np.float32)
         self.size = 0
         self.capacity = capacity
         self.rng = np.random.default_rng(seed)
@@ -117,7 +122,7 @@ class TransitionBuffer:
         return self.size
 
     def add(self, state: int, action, reward: float, next_state: int, done: bool,
-            counterfactual: np.ndarray | None = None) -> None:
+            counterfactual: np.ndarray | None = None, object_k: float = float("nan")) -> None:
         if self.size >= self.capacity:
             raise OverflowError(f"replay capacity: {self.capacity} transitions are full")
         i = self.size
@@ -126,6 +131,7 @@ class TransitionBuffer:
         self.reward[i], self.done[i] = reward, done
         if self.counterfactual is not None:
             self.counterfactual[i] = np.nan if counterfactual is None else counterfactual
+        self.object_k[i] = object_k
         self.size += 1
 
     def set_next_state(self, row: int, next_state: int) -> None:
@@ -151,9 +157,10 @@ class TransitionBuffer:
             "done": torch.from_numpy((self.done[rows] | ~has_next).astype(np.float32)).to(device),
             "truncated": torch.zeros(len(rows), device=device),
         }
+        info = {OBJECT_K: torch.from_numpy(self.object_k[rows]).to(device)}
         if self.counterfactual is not None:
-            batch["complementary_info"] = {
-                "counterfactual_reward": torch.from_numpy(self.counterfactual[rows]).to(device)}
+            info["counterfactual_reward"] = torch.from_numpy(self.counterfactual[rows]).to(device)
+        batch["complementary_info"] = info
         return batch
 
     def get_state(self) -> dict:
@@ -193,11 +200,12 @@ class AgentBuffers:
             s.features[i] = k_u
 
     def add_attempt(self, attempt: Attempt, rewards: RewardConfig, *, compensation: int = -1,
-                    learn_grasp: bool = True, counterfactual: np.ndarray | None = None) -> None:
+                    learn_grasp: bool = True, counterfactual: np.ndarray | None = None,
+                    object_k: float = float("nan")) -> None:
         """One attempt as transitions with the method's rewards (Eqs. 14-15); `compensation`
-        is the throw's Q_t channel (-1: the throw is not one of this method's actions), and
+        is the throw's Q_t channel (-1: the throw is not one of this method's actions),
         `counterfactual` the reward of every channel (a throw outside the channels still
-        teaches them all)."""
+        teaches them all) and `object_k` LTR's k of the thrown object."""
         if not attempt.valid:
             self.last_grasp_row = None
             return
@@ -215,7 +223,7 @@ class AgentBuffers:
         if a.thrown and (compensation >= 0 or counterfactual is not None):
             channel = compensation if compensation >= 0 else int(np.argmax(counterfactual))
             self.throw.add(i, (u, v, channel), r_t if compensation >= 0 else float(counterfactual[channel]),
-                           -1, True, counterfactual)
+                           -1, True, counterfactual, object_k)
 
     def state(self, store_dir: Path | None = None) -> dict:
         """Everything that restores these buffers' contents exactly. With `store_dir`, the
@@ -225,7 +233,7 @@ class AgentBuffers:
         whole buffer again (which grew to 0.5 GB and seconds a session in an hour's run)."""
         s, g, t = self.store, self.grasp, self.throw
         rows = ("state", "next_state", "action", "reward", "done")
-        throw_rows = rows + (("counterfactual",) if t.counterfactual is not None else ())
+        throw_rows = rows + ("object_k",) + (("counterfactual",) if t.counterfactual is not None else ())
         out = {"grasp": {k: getattr(g, k)[:g.size].copy() for k in rows},
                "throw": {k: getattr(t, k)[:t.size].copy() for k in throw_rows},
                "last_grasp_row": self.last_grasp_row}

@@ -12,6 +12,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from cgtl_lr.utils.frozen import FrozenGraph
+
 logger = logging.getLogger(__name__)
 
 CHANNELS = {"resnet18": 512, "resnet34": 512, "resnet50": 2048, "resnet101": 2048}
@@ -66,14 +68,24 @@ class HeightmapEncoder(nn.Module):
     def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
         """color (B, 3, H, W) in [0, 1]; depth (B, 1, H, W) in metres -> (B, C, H/32, W/32).
         The trunks compute in the format their weights are held in (a frozen encoder may hold
-        bfloat16: utils/precision.py); the features come back in the input's."""
+        bfloat16: utils/precision.py); the features come back in the input's. At inference (eval
+        mode, no gradient) through a frozen graph of `features` (utils/frozen.py)."""
+        if self.training or torch.is_grad_enabled() or torch.jit.is_tracing():
+            return self.features(color, depth)
+        if self.__dict__.get("_graph") is None:
+            self.__dict__["_graph"] = FrozenGraph(self, self.features)
+        return self.__dict__["_graph"](color, depth)
+
+    def features(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        """The eager computation of `forward`."""
         dtype, held = color.dtype, self.color[0].weight.dtype
         color = (color - self.mean) / self.std
-        depth = (depth / self.depth_scale - 0.5).expand(-1, 3, -1, -1)
+        depth = depth / self.depth_scale - 0.5
         if color.shape[-1] != self.resolution:  # a CPU preset may run the trunks smaller
             size = (self.resolution, self.resolution)
             color = torch.nn.functional.interpolate(color, size=size, mode="bilinear", align_corners=False)
             depth = torch.nn.functional.interpolate(depth, size=size, mode="bilinear", align_corners=False)
+        depth = depth.expand(-1, 3, -1, -1)  # (resized once, not three times)
         return torch.cat([self.color(color.to(held)), self.depth(depth.to(held))], dim=1).to(dtype)
 
 

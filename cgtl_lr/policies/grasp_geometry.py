@@ -71,6 +71,36 @@ def unrotated_maps(views: Tensor, rotations: int, height: int, width: int, mode:
                          align_corners=False)
 
 
+def unrotated_masks(views: Tensor, rotations: int, height: int, width: int) -> Tensor:
+    """(B R, 1, height, width) bool: boolean views (B R, 1, h, w) turned back as
+    `unrotated_maps(..., mode="nearest")` turns them (False where a view did not reach), as one
+    gather from each output pixel's source pixel (a third of the sampling's time on a CPU)."""
+    b = len(views) // rotations
+    h, w = views.shape[-2:]
+    source = _nearest_sources(rotations, h, w, height, width, str(views.device))
+    if source is None:
+        return unrotated_maps(views.float(), rotations, height, width, mode="nearest") > 0.5
+    flat = torch.cat([views.reshape(b, -1), torch.zeros(b, 1, dtype=views.dtype, device=views.device)], dim=1)
+    # one state at a time, as uint8: 2x bool indexing's speed (along a 2-D tensor's dim 1, 8x slower)
+    picked = torch.stack([torch.index_select(row, 0, source) for row in flat.view(torch.uint8)])
+    return picked.view(torch.bool).view(b * rotations, 1, height, width)
+
+
+@functools.lru_cache(maxsize=8)
+def _nearest_sources(rotations: int, h: int, w: int, height: int, width: int, device: str) -> Tensor | None:
+    """(R, height, width) flat index into the R views (h, w) that nearest-neighbour
+    `unrotated_maps` reads each output pixel from (R h w where it reads the zero padding),
+    found by sampling the indices themselves with the same grids; None where float32 cannot
+    hold the indices exactly."""
+    n = rotations * h * w
+    if n >= 2 ** 24:
+        return None
+    with torch.inference_mode(False), torch.no_grad():
+        index = torch.arange(1, n + 1, dtype=torch.float32, device=device).view(rotations, 1, h, w)
+        found = unrotated_maps(index, rotations, height, width, mode="nearest")[:, 0].round().long() - 1
+        return torch.where(found < 0, torch.full_like(found, n), found).flatten()
+
+
 FINGER_SIZE = (0.010, 0.022)  # m: a pad's footprint, along and across the closing axis
 CLEARANCE_MARGIN = 0.005  # m the footprint may stand above the fingertips (soft contact)
 
@@ -95,5 +125,4 @@ def clear_grasps(depth: Tensor, rotations: int, bin_size: float, *, open_width: 
     footprint = torch.maximum(padded[..., :, :-2 * offset], padded[..., :, 2 * offset:])  # x -+ offset
     top = max_filter2d(view, 7)
     tip = torch.clamp(top - torch.maximum(torch.full_like(top, grasp_depth), depth_fraction * top), min=0.0)
-    clear = (footprint <= tip + margin).float()
-    return unrotated_maps(clear, rotations, h, w, mode="nearest").view(b, rotations, h, w) > 0.5
+    return unrotated_masks(footprint <= tip + margin, rotations, h, w).view(b, rotations, h, w)

@@ -38,15 +38,15 @@ class LearnedThrowReference:
                  features: torch.Tensor | None = None) -> float:
         """k of the grasped object; `features` are ARE-Net's image features k_u of this
         observation when the caller has them already (they are computed otherwise)."""
-        batch = observation_batch(observation, mass, self.device)
         if features is None:
+            batch = observation_batch(observation, mass, self.device)
             features = self.are_net.image_features(batch["observation.images.color"],
                                                    batch["observation.images.depth"])
         size = np.asarray(observation["color"]).shape[:2]
-        arc = self.are_net.arc_map_from_features(features, batch["observation.mass"], size)
         m = None if mask is None else torch.as_tensor(np.asarray(mask, np.float32), device=self.device)[None, None]
         pixel = torch.tensor([tuple(grasp_pixel)], dtype=torch.float32, device=self.device)
-        return float(self.are_net.object_k(arc, m, pixel)[0])
+        mass_t = torch.tensor([float(mass)], dtype=torch.float32, device=self.device)
+        return float(self.are_net.object_k_from_features(features, mass_t, size, m, pixel)[0])
 
     def reference(self, observation: dict, mass: float, grasp_pixel, geometry: dict,
                   mask: np.ndarray | None = None, features: torch.Tensor | None = None) -> ThrowReference:

@@ -90,34 +90,65 @@ class AreNetPolicy(PreTrainedPolicy):
         depth (B, 1, H, W) in metres and mass (B,) or (B, 1) in kg."""
         return self.arc_map_from_features(self.image_features(color, depth), mass, color.shape[-2:])
 
-    def arc_map_from_features(self, k_u: Tensor, mass: Tensor, size) -> Tensor:
-        """The ARC-map from already computed image features k_u (shared with MTC-Net)."""
+    def logits_from_features(self, k_u: Tensor, mass: Tensor) -> Tensor:
+        """The ARC-map's logits at the decoder's resolution (float32 under a bfloat16 autocast too)."""
         k_m = (mass.reshape(-1, 1, 1, 1) / self.config.mass_scale).expand(-1, 1, *k_u.shape[-2:])
-        fused = self.fusion(torch.cat([k_u, k_m], dim=1))
-        logits = self.decoder(fused).float()  # (k in float32 under a bfloat16 autocast too)
+        logits = self.decoder(self.fusion(torch.cat([k_u, k_m], dim=1))).float()
         if self.mass_head is not None:
             logits = logits + self.mass_head(mass.reshape(-1, 1) / self.config.mass_scale).view(-1, 1, 1, 1)
+        return logits
+
+    def arc_map_from_features(self, k_u: Tensor, mass: Tensor, size) -> Tensor:
+        """The ARC-map from already computed image features k_u (shared with MTC-Net)."""
+        logits = self.logits_from_features(k_u, mass)
         if logits.shape[-2:] != tuple(size):
             logits = F.interpolate(logits, size=tuple(size), mode="bilinear", align_corners=False)
         return self.config.k_max * torch.sigmoid(logits)
 
-    def object_k(self, arc_map: Tensor, mask: Tensor | None = None, pixel: Tensor | None = None) -> Tensor:
-        """k of the grasped object: the ARC-map's mean over its mask, or over a patch around
-        the grasp pixel (B, 2) = (u, v) when the mask is empty or not given."""
-        b, _, h, w = arc_map.shape
-        weights = torch.zeros_like(arc_map) if mask is None else mask.float()
+    def object_weights(self, shape, mask: Tensor | None = None, pixel: Tensor | None = None) -> Tensor:
+        """(B, 1, H, W) weights of the grasped object's pixels: its mask, or a patch around the
+        grasp pixel (B, 2) = (u, v) when the mask is empty or not given."""
+        b, _, h, w = shape
+        weights = torch.zeros(shape, device=self.decoder[-1].weight.device) if mask is None else mask.float()
         empty = weights.sum(dim=(1, 2, 3)) == 0
         if empty.any():
             if pixel is None:
                 raise ValueError("object_k: an empty mask needs the grasp pixel")
             r = self.config.grasp_patch_radius
-            vv, uu = torch.meshgrid(torch.arange(h, device=arc_map.device),
-                                    torch.arange(w, device=arc_map.device), indexing="ij")
+            vv, uu = torch.meshgrid(torch.arange(h, device=weights.device),
+                                    torch.arange(w, device=weights.device), indexing="ij")
             u = pixel[:, 0].view(-1, 1, 1)
             v = pixel[:, 1].view(-1, 1, 1)
             patch = (((uu - u) ** 2 + (vv - v) ** 2) <= r * r).float().unsqueeze(1)
             weights = torch.where(empty.view(-1, 1, 1, 1), patch, weights)
+        return weights
+
+    def object_k(self, arc_map: Tensor, mask: Tensor | None = None, pixel: Tensor | None = None) -> Tensor:
+        """k of the grasped object: the ARC-map's mean over its mask, or over a patch around
+        the grasp pixel (B, 2) = (u, v) when the mask is empty or not given."""
+        weights = self.object_weights(arc_map.shape, mask, pixel)
         return (arc_map * weights).sum(dim=(1, 2, 3)) / weights.sum(dim=(1, 2, 3)).clamp(min=1.0)
+
+    def object_k_from_features(self, k_u: Tensor, mass: Tensor, size, mask: Tensor | None = None,
+                               pixel: Tensor | None = None) -> Tensor:
+        """`object_k` of the ARC-map of `arc_map_from_features`, computed at the object's pixels
+        only: the decoder's logits bilinearly read there, as the map's upsampling reads them
+        (a decision needs one object's k, not 224 x 224 of them)."""
+        logits = self.logits_from_features(k_u, mass)
+        h, w = size
+        weights = self.object_weights((len(k_u), 1, h, w), mask, pixel)
+        out = torch.zeros(len(k_u), device=logits.device)
+        for i in range(len(k_u)):
+            vv, uu = torch.nonzero(weights[i, 0], as_tuple=True)
+            if logits.shape[-2:] == (h, w):
+                values = logits[i, 0, vv, uu]
+            else:  # F.interpolate's bilinear (align_corners False) source point, as grid_sample reads it
+                grid = torch.stack([(2 * uu.float() + 1) / w - 1, (2 * vv.float() + 1) / h - 1], dim=-1)
+                values = F.grid_sample(logits[i:i + 1], grid.view(1, 1, -1, 2), mode="bilinear",
+                                       padding_mode="border", align_corners=False).view(-1)
+            k = self.config.k_max * torch.sigmoid(values)
+            out[i] = (k * weights[i, 0, vv, uu]).sum() / weights[i, 0, vv, uu].sum().clamp(min=1.0)
+        return out
 
     # ------------------------------------------------------------------ lerobot API
     def get_optim_params(self) -> dict:

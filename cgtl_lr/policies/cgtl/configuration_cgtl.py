@@ -60,6 +60,11 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # compensation, zero at the start. Through the tiled mass channel alone MTC-Net gave every
     # object the same Q_t curve (the population's mean) after 1,500 + 600 updates.
     mtc_mass_shortcut: bool = True
+    # LTR's k of the grasped object reaches Q_t too (ours): an MLP of log m and log k/m adds one
+    # value per compensation. ARE-Net's features reach MTC-Net on a grid of 12.5 cm cells, and
+    # the mass alone does not tell a sponge (11 g) from a paper ball (14 g), whose LTR throws
+    # ask for -0.10 and 0 m/s (README, throw reference). With a mass and the LTR reference only.
+    mtc_drag_shortcut: bool = True
     mtc_uses_grasp_affordance: bool = True  # Q_g into MTC-Net
     mtc_uses_are_features: bool = True  # ARE-Net's image features k_u into MTC-Net
     shared_encoders: bool = True  # MTC-Net reuses G-Net's (frozen) encoders; False: CGTL-I
@@ -113,6 +118,10 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
             }
         if not self.output_features:
             self.output_features = {S.ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+
+    def uses_drag_shortcut(self) -> bool:
+        """Whether MTC-Net has the drag shortcut: it needs the mass and LTR's k."""
+        return self.compensation and self.mtc_drag_shortcut and self.mtc_uses_mass and self.reference == "ltr"
 
     def grasp_q_max(self) -> float:
         """The largest reward a grasp can earn (r_0, plus w when r_g holds r_t): Q_g's scale."""

@@ -31,9 +31,9 @@ from cgtl_lr.policies.grasp_geometry import rotated_views, rotation_thetas, unro
 
 class ConvBNReLU(nn.Sequential):
     """Convolution, batch norm, ReLU. In eval mode the batch norm is folded into the
-    convolution's weights on each call (the same values to float rounding, ~20 % faster on a
-    CPU; cheap: the weights are a few thousand numbers), so the folded weights never go stale.
-    Where a gradient may be wanted the layers run as they are.
+    convolution's weights (the same values to float rounding, ~20 % faster on a CPU), folded
+    again whenever the weights or statistics changed (their version counters), so the folded
+    weights never go stale. Where a gradient may be wanted the layers run as they are.
 
     Given several inputs, the convolution reads their channels one after the other, as it would
     read their concatenation, but as a sum of one convolution each: the same values without the
@@ -45,16 +45,32 @@ class ConvBNReLU(nn.Sequential):
         if self.training or (torch.is_grad_enabled() and conv.weight.requires_grad):
             weight, bias = conv.weight, conv.bias  # (folded weights would carry no gradient)
         else:
-            weight, bias = fuse_conv_bn_weights(conv.weight, conv.bias, bn.running_mean, bn.running_var, bn.eps,
-                                                bn.weight, bn.bias)
+            weight, bias = self.folded()
             bn = None
         out, start = None, 0
         for x in inputs:
             part = F.conv2d(x, weight[:, start:start + x.shape[1]], bias if start == 0 else None, conv.stride,
                             conv.padding, conv.dilation)
-            out = part if out is None else out + part
+            out = part if out is None else (out + part if torch.is_grad_enabled() else out.add_(part))
             start += x.shape[1]
         return F.relu(out if bn is None else bn(out), inplace=True)
+
+    def folded(self) -> tuple[Tensor, Tensor]:
+        """The convolution's weight and bias with the batch norm folded in (cached), in the
+        dtype an active autocast computes in (cast once, not at every call)."""
+        conv, bn = self[0], self[1]
+        dtype = (torch.get_autocast_dtype(conv.weight.device.type)
+                 if torch.is_autocast_enabled(conv.weight.device.type) else conv.weight.dtype)
+        key = (dtype,) + tuple((t.data_ptr(), t._version, t.dtype, t.device) for t in
+                               (conv.weight, bn.running_mean, bn.running_var, bn.weight, bn.bias))
+        cached = self.__dict__.get("_folded")
+        if cached is None or cached[0] != key:
+            with torch.inference_mode(False), torch.no_grad():  # (plain tensors, usable in any mode)
+                weight, bias = fuse_conv_bn_weights(conv.weight, conv.bias, bn.running_mean, bn.running_var,
+                                                    bn.eps, bn.weight, bn.bias)
+                cached = (key, weight.detach().to(dtype), bias.detach().to(dtype))
+            self.__dict__["_folded"] = cached
+        return cached[1], cached[2]
 
 
 def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1, kernel: int = 3) -> ConvBNReLU:

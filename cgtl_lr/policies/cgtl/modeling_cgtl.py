@@ -143,8 +143,9 @@ class CGTLPolicy(PreTrainedPolicy):
     def grasp_q(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         return self.gnet(color, depth, target_xy)
 
-    def throw_q(self, color, depth, target_xy, mass, q_g=None, g_u=None, g_p=None) -> Tensor:
-        """Q_t (B, K, H, W); G-Net's outputs are computed (without gradient) when not given."""
+    def throw_q(self, color, depth, target_xy, mass, q_g=None, g_u=None, g_p=None, object_k=None) -> Tensor:
+        """Q_t (B, K, H, W); G-Net's outputs are computed (without gradient) when not given;
+        `object_k` (B,) or (B, H, W): LTR's k for the drag shortcut (default: the ARC-map's)."""
         if self.mtc is None:
             raise RuntimeError(f"{self.name} has no compensation network")
         if q_g is None or g_u is None:
@@ -154,9 +155,14 @@ class CGTLPolicy(PreTrainedPolicy):
         if self.config.mtc_uses_are_features:
             with torch.no_grad():
                 k_u = self.are_net.image_features(color, depth)
+        if object_k is None and self.mtc.drag_head is not None:
+            with torch.no_grad():
+                object_k = self.are_net.arc_map_from_features(
+                    self.are_net.image_features(color, depth), mass, color.shape[-2:])[:, 0]
         with self.autocast():
             return self.mtc(color=color, depth=depth, target_xy=target_xy, mass=mass, g_u=g_u.detach(),
-                            g_p=None if g_p is None else g_p.detach(), q_g=q_g.detach(), k_u=k_u)
+                            g_p=None if g_p is None else g_p.detach(), q_g=q_g.detach(), k_u=k_u,
+                            object_k=object_k)
 
     def grasp_mask(self, depth: Tensor) -> Tensor:
         """Pixels the grasp agent may choose: the bin's contents, not its empty floor."""
@@ -260,47 +266,65 @@ class CGTLPolicy(PreTrainedPolicy):
     def reference_speed(self, observation: dict, grasp: GraspDecision, geometry: dict) -> float:
         """v_r of this method: LTR (ARE-Net's k with PE-AD), the ideal projectile (PE-AD at
         k = 0, also LTR's fallback where no drag-consistent speed exists), or none."""
+        return self.throw_reference(observation, grasp, geometry)[0]
+
+    def throw_reference(self, observation: dict, grasp: GraspDecision, geometry: dict) -> tuple[float, float]:
+        """(v_r, k): the reference speed (`reference_speed`) and LTR's k of the grasped object
+        [N s/m] (NaN for the other references)."""
         d, h, a = geometry["distance"], geometry["height"], geometry["elevation"]
         if self.config.reference == "none":
-            return 0.0
+            return 0.0, float("nan")
         ideal = float(release_speed(d, h, 1.0, 0.0, a))
         if self.config.reference == "ipe":
-            return ideal
+            return ideal, float("nan")
         mass = float(np.asarray(observation.get("mass", [0.0])).reshape(-1)[0])
         out = self._observe(observation, grasp=False)
         with self.autocast():
             ref = self.ltr.reference(observation, mass, grasp.pixel, geometry, observation.get("grasp_mask"),
                                      features=out["k_u"])
-        return ref.speed if np.isfinite(ref.speed) else ideal
+        return (ref.speed if np.isfinite(ref.speed) else ideal), float(ref.k)
 
     @torch.inference_mode()
     def choose_throw(self, observation: dict, grasp: GraspDecision, geometry: dict) -> ThrowDecision:
         self.memory.held()
+        v_r, k = self.throw_reference(observation, grasp, geometry)
         if self.mtc is None:
-            v_r = self.reference_speed(observation, grasp, geometry)
             return ThrowDecision(speed=v_r, reference_speed=v_r, compensation_speed=0.0)
-        v_r = self.reference_speed(observation, grasp, geometry)
-        index = self.choose_compensation(observation, grasp)
+        index = self.choose_compensation(observation, grasp, k)
         v_c = float(self.compensations[index])
         return ThrowDecision(speed=max(0.05, v_r + v_c), reference_speed=v_r, compensation_speed=v_c)
 
+    def object_k(self, observation: dict, grasp: GraspDecision) -> float:
+        """LTR's k of the grasped object [N s/m] (what MTC-Net's drag shortcut reads)."""
+        mass = float(np.asarray(observation.get("mass", [0.0])).reshape(-1)[0])
+        out = self._observe(observation, grasp=False)
+        with self.autocast():
+            return self.ltr.object_k(observation, mass, grasp.pixel, observation.get("grasp_mask"), out["k_u"])
+
     @torch.inference_mode()
-    def throw_values(self, observation: dict, grasp: GraspDecision) -> np.ndarray:
-        """Q_t (K,) of every compensation at the grasp pixel, as MTC-Net scores them."""
+    def throw_values(self, observation: dict, grasp: GraspDecision, object_k: float | None = None) -> np.ndarray:
+        """Q_t (K,) of every compensation at the grasp pixel, as MTC-Net scores them; `object_k`
+        is LTR's k of the grasped object (computed when not given and the network reads it)."""
         out = self._observe(observation)
         mass = torch.as_tensor(np.asarray(observation.get("mass", [0.0]), np.float32).reshape(-1)[:1],
                                device=out["color"].device)
         pixel = torch.tensor([grasp.pixel], device=mass.device)
+        k = None
+        if self.mtc.drag_head is not None:
+            if object_k is None or not np.isfinite(object_k):
+                object_k = self.object_k(observation, grasp)
+            k = torch.tensor([float(object_k)], device=mass.device)
         with self.autocast():
             q_t = self.mtc(color=out["color"], depth=out["depth"], target_xy=out["target"], mass=mass,
-                           g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"), at=pixel)
+                           g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"), at=pixel,
+                           object_k=k)
         return q_t[0].float().cpu().numpy()
 
     @torch.inference_mode()
-    def choose_compensation(self, observation: dict, grasp: GraspDecision) -> int:
+    def choose_compensation(self, observation: dict, grasp: GraspDecision, object_k: float | None = None) -> int:
         if self.rng.random() < self.epsilon:
             return int(self.rng.integers(self.config.compensation_bins))
-        return int(np.argmax(self.throw_values(observation, grasp)))
+        return int(np.argmax(self.throw_values(observation, grasp, object_k)))
 
     @torch.inference_mode()
     def maps(self, observation: dict, mass: float) -> dict[str, np.ndarray]:
@@ -310,13 +334,15 @@ class CGTLPolicy(PreTrainedPolicy):
         out = self._observe(observation)
         maps = {"q_g": out["q_g"][0].amax(dim=0).float().cpu().numpy()}
         m = torch.tensor([float(mass)], device=out["color"].device)
+        arc = None
         if self.are_net is not None:
             arc = self.are_net.arc_map_from_features(out["k_u"], m, out["color"].shape[-2:])
             maps["arc_map"] = arc[0, 0].float().cpu().numpy()
         if self.mtc is not None:
-            with self.autocast():
+            with self.autocast():  # (the drag shortcut reads each pixel's k: its object's, grasped there)
                 q_t = self.mtc(color=out["color"], depth=out["depth"], target_xy=out["target"], mass=m,
-                               g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"))
+                               g_u=out["g_u"], g_p=out["g_p"], q_g=out["q_g"], k_u=out.get("k_u"),
+                               object_k=None if arc is None else arc[:, 0])
             maps["compensation"] = self.compensations[q_t[0].argmax(dim=0)].float().cpu().numpy()
         return maps
 

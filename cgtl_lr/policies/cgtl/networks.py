@@ -10,6 +10,8 @@ MTC-Net (throw agent), a Q-network over discrete compensation velocities:
     ARE-Net's image features k_u;  [k_u, G_u, G_p, G_g] --fusion--> l
     [l, p_x, p_y, m tiled] --fusion--> --decoder--> Q_t: K compensations x 224 x 224
     v_c = the best compensation at the grasp pixel;  ||v|| = v_r + v_c  (Eq. 9)
+    (ours) shortcuts to Q_t: an MLP of log m, and one of log m and log k/m (LTR's k of the
+    grasped object), each adding one value per compensation
 """
 
 from __future__ import annotations
@@ -24,6 +26,24 @@ from cgtl_lr.policies.cgtl.grasp_fcn import OrientedGraspFCN, RotatedGraspNet
 
 
 MASS_SCALE = 0.05  # kg: a typical object's mass (the seen set's 11-250 g), MTC-Net's unit of m
+DRAG_SCALE = 1.0  # 1/s: a typical k / m (the seen set's 0.1-5), the drag shortcut's unit
+
+
+def cell_grid(x: Tensor, grid: int, origin: Tensor | None = None, width: int | None = None) -> Tensor:
+    """x (B, C, n, n) spread over a `grid`-cell grid as adaptive average pooling spreads it
+    (for grid a multiple of n, each cell the one input cell it lies in), or only the windows
+    `width` cells wide at `origin` (B, 2) = (column, row) of that grid: the same values without
+    the whole grid (on a CPU, bfloat16 adaptive pooling of ARE-Net's 1,024 channels took 36 ms
+    a throw batch)."""
+    side = x.shape[-1]
+    if grid % side or x.shape[-2] != side:
+        full = F.adaptive_avg_pool2d(x, (grid, grid))
+        return full if origin is None else MTCNet.crop(full, origin, width)
+    index = torch.arange(grid, device=x.device) // (grid // side)
+    if origin is None:
+        return x[:, :, index][:, :, :, index]
+    return torch.stack([x[i][:, index[r:r + width]][:, :, index[c:c + width]]
+                        for i, (c, r) in enumerate(origin.tolist())])
 
 
 class PositionEncoder(nn.Module):
@@ -177,10 +197,19 @@ class MTCNet(nn.Module):
         # every pixel's Q_t; its last layer starts at zero, so a new head changes nothing
         self.mass_head = None
         if cfg.mtc_uses_mass and cfg.mtc_mass_shortcut:
-            self.mass_head = nn.Sequential(nn.Linear(1, 64), nn.ReLU(inplace=True), nn.Linear(64, 64),
-                                           nn.ReLU(inplace=True), nn.Linear(64, cfg.compensation_bins))
-            nn.init.zeros_(self.mass_head[-1].weight)
-            nn.init.zeros_(self.mass_head[-1].bias)
+            self.mass_head = self.shortcut(1, cfg.compensation_bins)
+        # the drag shortcut (`mtc_drag_shortcut`): log m and log k/m of the grasped object (LTR's
+        # k, which tells objects of one mass apart) -> one value per compensation; zero at the
+        # start too, so a checkpoint saved without it acts as before
+        self.drag_head = self.shortcut(2, cfg.compensation_bins) if cfg.uses_drag_shortcut() else None
+
+    @staticmethod
+    def shortcut(inputs: int, outputs: int) -> nn.Sequential:
+        head = nn.Sequential(nn.Linear(inputs, 64), nn.ReLU(inplace=True), nn.Linear(64, 64),
+                             nn.ReLU(inplace=True), nn.Linear(64, outputs))
+        nn.init.zeros_(head[-1].weight)
+        nn.init.zeros_(head[-1].bias)
+        return head
 
     def own_features(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor | None]:
         if self.position_encoder is None:  # the CPU encoder sees depth (scaled as G-Net's) and the target
@@ -215,10 +244,12 @@ class MTCNet(nn.Module):
 
     def forward(self, *, color: Tensor, depth: Tensor, target_xy: Tensor, mass: Tensor,
                 g_u: Tensor | None, g_p: Tensor | None, q_g: Tensor | None,
-                k_u: Tensor | None, at: Tensor | None = None) -> Tensor:
+                k_u: Tensor | None, at: Tensor | None = None, object_k: Tensor | None = None) -> Tensor:
         """Q_t maps (B, K, H, W), or (B, K) at grasp pixels `at` (B, 2) = (u, v): then computed
         on a window of the fusion grid around each pixel (the same values, a fraction of the
-        cost: a decision reads one pixel, a training step one a throw)."""
+        cost: a decision reads one pixel, a training step one a throw). `object_k`: LTR's k of
+        the grasped object [N s/m], (B,), or (B, H, W) per pixel for whole maps (the drag
+        shortcut needs it)."""
         if not self.cfg.shared_encoders:
             g_u, g_p = self.own_features(color, depth, target_xy)
         grid = g_u.shape[-1]
@@ -235,8 +266,7 @@ class MTCNet(nn.Module):
             g_g = self.affordance_encoder(q_g if window is None else self.crop(q_g, window, width, 8))
             parts.append(F.adaptive_avg_pool2d(g_g, (width, width)) if window is None else g_g)
         if self.cfg.mtc_uses_are_features:
-            k_grid = F.adaptive_avg_pool2d(k_u, g_u.shape[-2:])
-            parts.append(k_grid if window is None else self.crop(k_grid, window, width))
+            parts.append(cell_grid(k_u, grid, window, width))
         l_feat = self.fusion(torch.cat(parts, dim=1))
         b, _, h, w = l_feat.shape
         tiles = [target_xy[:, :1], target_xy[:, 1:2]]
@@ -254,7 +284,24 @@ class MTCNet(nn.Module):
             log_mass = torch.log(mass.reshape(-1, 1).float().clamp(min=1e-3) / MASS_SCALE)
             bias = self.mass_head(log_mass).float()
             q_t = q_t + (bias if at is not None else bias[:, :, None, None])
+        if self.drag_head is not None:
+            q_t = q_t + self.drag_bias(mass, object_k, at is None)
         return q_t
+
+    def drag_bias(self, mass: Tensor, object_k: Tensor | None, maps: bool) -> Tensor:
+        """The drag shortcut's values (B, K), or (B, K, H, W) for per-pixel `object_k`."""
+        if object_k is None:
+            raise ValueError("object_k: this MTC-Net has a drag shortcut and needs LTR's k of the grasped object")
+        m = mass.reshape(-1).float().clamp(min=1e-3)
+        known = torch.isfinite(object_k.float())  # (a throw recorded without LTR's k: no shortcut)
+        k = torch.where(known, object_k.float(), torch.ones_like(object_k, dtype=torch.float32)).clamp(min=1e-5)
+        shape = (-1,) + (1,) * (k.dim() - 1)
+        x = torch.stack([torch.log(m / MASS_SCALE).view(shape).expand_as(k),
+                         torch.log(k / m.view(shape) / DRAG_SCALE)], dim=-1)
+        bias = self.drag_head(x).float() * known[..., None]  # (B, [H, W,] K)
+        if k.dim() == 1:
+            return bias if not maps else bias[:, :, None, None]
+        return bias.permute(0, 3, 1, 2)
 
 
 def make_grasp_net(cfg: C.CGTLConfig) -> nn.Module:

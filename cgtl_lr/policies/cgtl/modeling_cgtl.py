@@ -244,18 +244,24 @@ class CGTLPolicy(PreTrainedPolicy):
         tiers = self.candidate_tiers(out["depth"])
         depth = np.asarray(observation["depth"], np.float32).reshape(tiers[0].shape[1:])
         blocks = self.memory.forbidden(depth, self.config.rotations) if self.config.no_repeat else []
-        untried = torch.ones_like(tiers[0])
-        for rotation, rows, cols in blocks:
-            untried[rotation, rows, cols] = False
         if self.rng.random() < self.epsilon:  # explore: a random candidate
             rs, vs, us = torch.nonzero(tiers[0], as_tuple=True)
             i = int(self.rng.integers(len(vs)))
             decision = GraspDecision((int(us[i]), int(vs[i])), int(rs[i]))
         else:
             q_g = self.smoothed(out["q_g"][0])
-            # the first set with an untried grasp (all tried everywhere: the plain first set)
-            allowed = next((t & untried for t in tiers if bool((t & untried).any())), tiers[0])
-            q = q_g.masked_fill(~allowed, float("-inf"))
+            # the first set with an untried grasp (all tried everywhere: the plain first set;
+            # nothing failed yet: the first set, which always has a grasp)
+            allowed = tiers[0]
+            if blocks:
+                untried = torch.ones_like(tiers[0])
+                for rotation, rows, cols in blocks:
+                    untried[rotation, rows, cols] = False
+                for t in tiers:
+                    if bool((candidates := t & untried).any()):
+                        allowed = candidates
+                        break
+            q = torch.where(allowed, q_g, torch.tensor(float("-inf"), dtype=q_g.dtype, device=q_g.device))
             flat = int(torch.argmax(q))
             rotation, rest = divmod(flat, q.shape[1] * q.shape[2])
             v, u = divmod(rest, q.shape[2])

@@ -136,8 +136,9 @@ def test_backbone_loads_local_weights_and_never_downloads(tmp_path, caplog):
 
 
 def test_frozen_inference_features_follow_the_eager_trunks_and_their_weights():
-    """At inference the encoder runs a frozen graph of itself (utils/frozen.py): the eager
-    features to float rounding, traced again after the weights change."""
+    """At inference the encoder runs a frozen graph of itself (utils/frozen.py), compiled by
+    oneDNN Graph on a CPU: the eager features to float rounding, traced again after the
+    weights change, and no other TorchScript left with oneDNN fusion on."""
     from cgtl_lr.policies.backbones import HeightmapEncoder
 
     torch.manual_seed(0)
@@ -149,10 +150,44 @@ def test_frozen_inference_features_follow_the_eager_trunks_and_their_weights():
         with torch.inference_mode():
             frozen = enc(color, depth)
         assert torch.allclose(frozen, eager, atol=1e-4, rtol=1e-4)
+        assert enc.__dict__["_graph"].fused  # oneDNN Graph took the trunks
+        assert not torch.jit.onednn_fusion_enabled()
         with torch.no_grad():
             enc.color[0].weight.mul_(-1.0)  # a different network: the old graph would be wrong
     with torch.no_grad():
         assert not torch.allclose(enc.features(color, depth), eager, atol=1e-2)
+
+
+def test_a_graph_onednn_cannot_take_runs_as_a_plain_frozen_graph(monkeypatch):
+    """Where oneDNN Graph refuses a graph (it did G-Net's under bfloat16 autocast: "could not
+    add op to the graph"), FrozenGraph runs `optimize_for_inference`'s graph, with the eager
+    values, and leaves oneDNN fusion off."""
+    from cgtl_lr.policies.cgtl.grasp_fcn import OrientedGraspFCN
+    from cgtl_lr.utils import frozen
+    from cgtl_lr.utils.frozen import FrozenGraph
+
+    freeze = torch.jit.freeze
+
+    def refusing(*args, **kwargs):  # what a refused graph does at its first run
+        graph = freeze(*args, **kwargs)
+        if not torch.jit.onednn_fusion_enabled():
+            return graph
+
+        def run(*inputs):
+            raise RuntimeError("could not add op to the graph")
+        return run
+
+    monkeypatch.setattr(frozen.torch.jit, "freeze", refusing)
+    torch.manual_seed(0)
+    fcn = OrientedGraspFCN(1).eval()
+    x, target = torch.rand(2, 1, 64, 64), torch.rand(2, 2)
+    graph = FrozenGraph(fcn, fcn.forward)
+    with torch.inference_mode():
+        logits, _ = graph(x, target)
+        eager, _ = fcn(x, target)
+    assert not graph.fused
+    assert not torch.jit.onednn_fusion_enabled()
+    assert torch.allclose(logits, eager, atol=1e-4, rtol=1e-4)
 
 
 def test_the_object_k_read_at_its_pixels_is_the_whole_arc_maps_mean_there():

@@ -167,6 +167,28 @@ def test_a_failure_nudged_by_a_few_pixels_stays_forbidden():
     assert memory.forbidden(moved, 18) == []  # the object moved for real
 
 
+def test_the_forbidden_neighbourhood_of_a_failure_is_the_configured_one():
+    """no_repeat_radius [m] and no_repeat_rotations say what "the same grasp" is: pixels within
+    the radius (1.25 mm a pixel), rotations within the steps, wrapping around."""
+    depth = np.full((224, 224), 0.02, np.float32)
+    for radius, steps in ((0.005, 1), (0.010, 2)):
+        policy = planted_policy(peak=(150, 60, 17))
+        policy.config.no_repeat_radius, policy.config.no_repeat_rotations = radius, steps
+        policy.memory = type(policy.memory)(radius=round(radius / 0.00125), rotations=steps)
+        policy.reset(0)
+        policy.choose_grasp(observation(depth))  # tried, and no throw followed
+        blocks = policy.memory.forbidden(depth, 18)
+        px = round(radius / 0.00125)
+        assert sorted({r for r, _, _ in blocks}) == sorted((17 + k) % 18 for k in range(-steps, steps + 1))
+        _, rows, cols = blocks[0]
+        assert (rows.start, rows.stop, cols.start, cols.stop) == (60 - px, 60 + px + 1, 150 - px, 150 + px + 1)
+
+
+def test_the_policy_builds_its_failure_memory_from_the_config():
+    policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"](no_repeat_radius=0.010, no_repeat_rotations=2))
+    assert (policy.memory.radius, policy.memory.rotations) == (8, 2)
+
+
 def test_when_every_clear_grasp_failed_the_next_one_comes_from_the_other_object_pixels():
     """A knob in a corner may have a handful of clear grasps, all failing: the agent then ranks
     every other pixel of the contents rather than retrying its best failure."""

@@ -80,6 +80,10 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     are_encoder_resolution: int = 112  # = AreNetConfig's default (the checkpoint's must match)
     min_grasp_height: float = 0.003  # m: the grasp agent only picks pixels above the bin floor
     no_repeat: bool = True  # never retry a grasp that just failed in an unchanged scene
+    # what "the same grasp" is to no_repeat: within this distance [m] of a failed grasp's pixel,
+    # and this many rotation steps either way of its rotation
+    no_repeat_radius: float = 0.005
+    no_repeat_rotations: int = 1
     # The grasps the agent ranks: clear (rotations whose open fingers reach down clear of
     # neighbours and walls, a collision check on the heightmap) or all (every content pixel)
     grasp_candidates: str = "clear"

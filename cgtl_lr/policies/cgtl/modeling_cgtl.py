@@ -26,7 +26,8 @@ class FailureMemory:
     """Grasps that failed in the scene as it still is: a greedy policy must not try them again.
 
     A grasp failed when no throw followed it. It stays forbidden (with its neighbours: `radius`
-    pixels, one rotation step either way) while the heightmap around it is about the same; when
+    pixels, `rotations` rotation steps either way; the policy sets both from `no_repeat_radius`
+    and `no_repeat_rotations`) while the heightmap around it is about the same; when
     something there moved for real (more than `changed_share` of the window by more than
     `changed_height`, beyond a shift of `shift_px` pixels), it may be tried again. A failed
     grasp often nudges its object by a few millimetres: that alone does not make the same grasp
@@ -35,9 +36,9 @@ class FailureMemory:
     tried at the same grasp again and again until the rule tolerated the shift).
     """
 
-    def __init__(self, radius: int = 4, window: int = 24, changed_height: float = 0.005,
+    def __init__(self, radius: int = 4, rotations: int = 1, window: int = 24, changed_height: float = 0.005,
                  changed_share: float = 0.15, shift_px: int = 3):
-        self.radius, self.window = radius, window
+        self.radius, self.rotations, self.window = radius, rotations, window
         self.changed_height, self.changed_share = changed_height, changed_share
         self.shift_px = shift_px
         self.failed: list[tuple[GraspDecision, np.ndarray]] = []
@@ -79,7 +80,8 @@ class FailureMemory:
             u, v = d.pixel
             rows = slice(max(0, v - self.radius), v + self.radius + 1)
             cols = slice(max(0, u - self.radius), u + self.radius + 1)
-            blocks += [((d.rotation + k) % rotations, rows, cols) for k in (-1, 0, 1)]
+            blocks += [((d.rotation + k) % rotations, rows, cols)
+                       for k in range(-self.rotations, self.rotations + 1)]
         return blocks
 
 
@@ -132,7 +134,9 @@ class CGTLPolicy(PreTrainedPolicy):
         self.epsilon = 0.0  # exploration rate of choose_grasp / choose_throw (set by the trainer)
         self.rng = np.random.default_rng(0)
         self._cache: tuple | None = None  # the last observation's network outputs
-        self.memory = FailureMemory()  # grasps that failed in the scene as it is (no_repeat)
+        px = BinConfig().inner_size / config.image_size  # metres a heightmap pixel
+        self.memory = FailureMemory(radius=round(config.no_repeat_radius / px),  # failed grasps (no_repeat)
+                                    rotations=config.no_repeat_rotations)
 
     # ---------------------------------------------------------------- the two Q-networks
     def autocast(self):

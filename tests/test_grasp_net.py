@@ -109,8 +109,9 @@ def test_bce_refuses_a_bootstrapped_target_and_a_network_without_logits():
 
 
 def planted_policy(peak=(150, 60, 4)):
-    """A CGTL policy whose Q_g is a fixed map with its highest value at `peak` = (u, v, rotation)."""
-    policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"](grasp_smoothing_px=0.0)).eval()
+    """A CGTL policy whose Q_g is a fixed map with its highest value at `peak` = (u, v, rotation)
+    (no network behind it, so no mirror re-ranking)."""
+    policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"](grasp_smoothing_px=0.0, grasp_rerank=0)).eval()
     q = torch.full((1, 18, 224, 224), 0.2)
     u, v, r = peak
     q[0, r, v, u] = 0.9
@@ -187,6 +188,45 @@ def test_the_forbidden_neighbourhood_of_a_failure_is_the_configured_one():
 def test_the_policy_builds_its_failure_memory_from_the_config():
     policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"](no_repeat_radius=0.010, no_repeat_rotations=2))
     assert (policy.memory.radius, policy.memory.rotations) == (8, 2)
+
+
+def test_the_greedy_grasp_is_the_best_peak_by_the_mean_of_its_view_and_its_mirror_image():
+    """grasp_rerank: the best local peaks of the smoothed, masked Q_g (each the maximum of its
+    square, best first, as a full top-k over them ranks them) are scored again by the mean of
+    their Q and their mirrored patch's; 0 gives the plain argmax."""
+    import math
+
+    import torch.nn.functional as F
+
+    torch.manual_seed(0)
+    policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"](grasp_rerank=4)).eval()
+    with torch.no_grad():
+        for p in policy.gnet.parameters():
+            p.add_(0.05 * torch.randn_like(p))  # a map with many peaks
+    depth = np.zeros((224, 224), np.float32)
+    depth[40:90, 50:80], depth[120:150, 100:190], depth[170:200, 30:60] = 0.03, 0.02, 0.045
+    obs = observation(depth)
+    with torch.inference_mode():
+        out = policy._observe(obs)
+        q_g = policy.smoothed(out["q_g"][0])
+        q = torch.where(policy.candidate_tiers(out["depth"])[0], q_g, torch.tensor(float("-inf")))
+        size = 2 * policy.config.grasp_rerank_px + 1
+        peak = (q == F.max_pool2d(q[None], size, stride=1, padding=size // 2)[0]) & torch.isfinite(q)
+        values, flat = torch.topk(torch.where(peak, q, torch.tensor(float("-inf"))).flatten(), 4)
+        rotation, rest = flat // (224 * 224), flat % (224 * 224)
+        v, u = rest // 224, rest % 224
+        assert [t.tolist() for t in policy.rerank_candidates(q)] == [rotation.tolist(), v.tolist(), u.tolist()]
+        with policy.autocast():
+            mirrored = policy.gnet.patch_logits(out["color"].expand(4, -1, -1, -1), out["depth"].expand(4, -1, -1, -1),
+                                                out["target"].expand(4, -1), torch.stack([u, v], 1),
+                                                rotation.float() * (math.pi / 18), mirror=torch.ones(4, dtype=torch.bool))
+        j = int(torch.argmax(values + policy.gnet.q_max * torch.sigmoid(mirrored)))
+    assert j != 0  # (this map: the mirror image changes the choice)
+    policy.reset(0)
+    assert policy.choose_grasp(obs) == GraspDecision((int(u[j]), int(v[j])), int(rotation[j]))
+    policy.config.grasp_rerank = 0
+    policy.reset(0)
+    assert policy.choose_grasp(obs) == GraspDecision((int(u[0]), int(v[0])), int(rotation[0]))
 
 
 def test_when_every_clear_grasp_failed_the_next_one_comes_from_the_other_object_pixels():

@@ -88,6 +88,11 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # neighbours and walls, a collision check on the heightmap) or all (every content pixel)
     grasp_candidates: str = "clear"
     grasp_smoothing_px: float = 2.0  # sigma of the Gaussian Q_g is smoothed with before the argmax
+    # fcn G-Net: the best `grasp_rerank` local peaks of Q_g (at least `grasp_rerank_px` apart in
+    # a rotation's map) are scored again by the mean of their Q and the Q of their mirror image
+    # (the patch flipped across the closing axis, a view G-Net trains on); 0: the plain argmax
+    grasp_rerank: int = 4
+    grasp_rerank_px: int = 6
     optimizer_lr: float = 1e-3
     lr_decay: float = 0.9995  # per update
     grad_clip_norm: float = 1.0

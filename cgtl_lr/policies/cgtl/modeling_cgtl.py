@@ -16,7 +16,7 @@ from cgtl_lr.policies.base import GraspDecision, ThrowDecision
 from cgtl_lr.policies.cgtl import configuration_cgtl as C
 from cgtl_lr.policies.cgtl.networks import MTCNet, make_grasp_net
 from cgtl_lr.policies.grasp_geometry import clear_grasps
-from cgtl_lr.policies.image_filters import gaussian_blur2d
+from cgtl_lr.policies.image_filters import gaussian_blur2d, max_filter2d
 from cgtl_lr.policies.ltr import LearnedThrowReference
 from cgtl_lr.sim.config import BinConfig, GraspConfig, GripperConfig
 from cgtl_lr.utils.precision import autocast, compute_dtype
@@ -266,12 +266,50 @@ class CGTLPolicy(PreTrainedPolicy):
                         allowed = candidates
                         break
             q = torch.where(allowed, q_g, torch.tensor(float("-inf"), dtype=q_g.dtype, device=q_g.device))
-            flat = int(torch.argmax(q))
-            rotation, rest = divmod(flat, q.shape[1] * q.shape[2])
-            v, u = divmod(rest, q.shape[2])
-            decision = GraspDecision((u, v), rotation)
+            if self.config.grasp_rerank > 0 and hasattr(self.gnet, "patch_logits"):
+                decision = self.reranked(out, q)
+            else:
+                flat = int(torch.argmax(q))
+                rotation, rest = divmod(flat, q.shape[1] * q.shape[2])
+                v, u = divmod(rest, q.shape[2])
+                decision = GraspDecision((u, v), rotation)
         self.memory.tried(decision, depth)
         return decision
+
+    def rerank_candidates(self, q: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """(rotation, v, u) of the best `grasp_rerank` local peaks of q (R, H, W), best first:
+        pixels that are the maximum of their (2 `grasp_rerank_px` + 1)-square in their
+        rotation's map (so distinct grasps, not the neighbours of one plateau)."""
+        r, h, w = q.shape
+        low = torch.tensor(float("-inf"), dtype=q.dtype, device=q.device)
+        peaks = torch.where(q == max_filter2d(q, 2 * self.config.grasp_rerank_px + 1), q, low).view(r * h, w)
+        # the k best values lie in the k rows with the best maxima: a top-k over those rows,
+        # not over all R H W values (2 ms on a CPU)
+        k = min(self.config.grasp_rerank, r * h)
+        rows = torch.topk(peaks.amax(dim=1), k).indices
+        values, top = torch.topk(peaks[rows].flatten(), k)
+        keep = torch.isfinite(values)
+        keep[0] = True  # (q has a finite value: the candidate set is never empty)
+        row, u = rows[top // w][keep], (top % w)[keep]
+        return row // h, row % h, u
+
+    def reranked(self, out: dict, q: Tensor) -> GraspDecision:
+        """The greedy grasp among `rerank_candidates` by the mean of its (smoothed) Q_g and the
+        Q_g of its mirror image. Both views are what G-Net learns from (mirrored patches are its
+        augmentation); the mean of two views ranks more reliably than one view.
+        Measured (cgtl_r7, 10 x 50 attempts, seeds 0 and 1): GSR 75.6 -> 81.2 % and
+        75.2 -> 79.0 % seen, 69.8 -> 76.4 % and 72.2 -> 84.6 % unseen (policies/README.md)."""
+        rotation, v, u = self.rerank_candidates(q)
+        k = len(rotation)
+        with self.autocast():
+            mirrored = self.gnet.patch_logits(
+                out["color"].expand(k, -1, -1, -1), out["depth"].expand(k, -1, -1, -1),
+                out["target"].expand(k, -1), torch.stack([u, v], dim=1),
+                rotation.float() * (np.pi / self.config.rotations),
+                mirror=torch.ones(k, dtype=torch.bool, device=q.device))
+        score = 0.5 * (q[rotation, v, u] + self.gnet.q_max * torch.sigmoid(mirrored))
+        j = int(torch.argmax(score))
+        return GraspDecision((int(u[j]), int(v[j])), int(rotation[j]))
 
     def reference_speed(self, observation: dict, grasp: GraspDecision, geometry: dict) -> float:
         """v_r of this method: LTR (ARE-Net's k with PE-AD), the ideal projectile (PE-AD at

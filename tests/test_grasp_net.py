@@ -156,7 +156,7 @@ def test_a_failed_grasp_is_not_tried_again_in_an_unchanged_scene():
 
 def test_a_failure_nudged_by_a_few_pixels_stays_forbidden():
     """A failed grasp that pushed its object 2 px is the same grasp; a real move frees it."""
-    from cgtl_lr.policies.cgtl.modeling_cgtl import FailureMemory
+    from cgtl_lr.policies.cgtl.failure_memory import FailureMemory
 
     memory = FailureMemory()
     depth = np.zeros((224, 224), np.float32)

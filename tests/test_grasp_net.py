@@ -39,6 +39,27 @@ def test_a_rotated_scene_gives_the_rotated_q_map():
     assert float(q.std()) > 1e-3  # the map is not flat: the comparison means something
 
 
+@pytest.mark.parametrize("pass_bytes", [1, 3_000_000, 10 ** 12])
+def test_the_views_a_few_at_a_time_give_the_map_of_one_pass(monkeypatch, pass_bytes):
+    import cgtl_lr.policies.cgtl.grasp_fcn as grasp_fcn
+
+    torch.manual_seed(0)
+    net = RotatedGraspNet(18).eval()
+    depth = torch.from_numpy(np.stack([scene(1), scene(2)]))[:, None]
+    target = torch.tensor([[0.1, 0.7], [-0.2, 0.6]])
+    with torch.no_grad():
+        monkeypatch.setattr(grasp_fcn, "CPU_PASS_BYTES", 10 ** 12)
+        assert net.views_per_pass(torch.zeros(36, 1, 112, 112)) == 36
+        whole, features, _ = net(None, depth, target)
+        monkeypatch.setattr(grasp_fcn, "CPU_PASS_BYTES", pass_bytes)
+        views = net.views_per_pass(torch.zeros(36, 1, 112, 112))
+        assert views == {1: 1, 3_000_000: 3, 10 ** 12: 36}[pass_bytes]
+        chunked, chunked_features, _ = net(None, depth, target)
+    assert torch.allclose(chunked, whole, atol=1e-6) and torch.allclose(chunked_features, features, atol=1e-6)
+    with torch.enable_grad():  # with gradients (training): one pass
+        assert net.views_per_pass(torch.zeros(36, 1, 112, 112)) == 36
+
+
 def test_patch_q_is_the_map_q_at_the_grasp():
     """Training reads Q from a patch around each grasp: the same value the whole map has."""
     torch.manual_seed(1)

@@ -10,6 +10,12 @@ import pytest
 from reference_run import reference
 
 REFERENCE = Path(__file__).parent / "data" / "reference_seed0.json"
+# The reference was recorded on an AVX-512 Xeon. On another CPU the simulator rounds floats
+# differently: on a 2-vCPU AMD EPYC (AVX2, 2026-12-21) every discrete value (outcomes, counts,
+# objects, compartments) was the same, and 8 floats of positions moved, by at most 0.09 mm
+# (a thrown object's rest position; a landing error by 0.03 mm). A changed scene, grasp or
+# throw moves them by centimetres.
+FLOAT_ABS_TOL = 5e-4
 
 
 def _close(a, b, path: str) -> None:
@@ -22,7 +28,7 @@ def _close(a, b, path: str) -> None:
         for i, (x, y) in enumerate(zip(a, b)):
             _close(x, y, f"{path}[{i}]")
     elif isinstance(a, float) and isinstance(b, float):
-        assert math.isclose(a, b, rel_tol=1e-5, abs_tol=1e-6), f"{path}: {a} != {b}"
+        assert math.isclose(a, b, rel_tol=1e-5, abs_tol=FLOAT_ABS_TOL), f"{path}: {a} != {b}"
     else:
         assert a == b, f"{path}: {a!r} != {b!r}"
 

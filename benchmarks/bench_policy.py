@@ -1,7 +1,7 @@
 """Decision time, training throughput and replay memory of the CGTL policy.
 
 Run:  .venv/bin/python benchmarks/bench_policy.py [--policy cgtl] [--backbone fcn]
-          [--are-resolution 224] [--device cpu] [--precision auto|fp32|bf16] [--repeats 30] [--updates 10]
+          [--grasp-width 16] [--are-resolution 224] [--device cpu] [--precision auto|fp32|bf16] [--repeats 30] [--updates 10]
           [--replay-attempts 10000] [--json PATH]
 
 Prints labelled figures (and writes `decision_ms`, `train_samples_per_s` and the parts to
@@ -166,6 +166,8 @@ def main() -> int:
     ap.add_argument("--backbone", default=defaults.backbone, help="G-Net: fcn, or a ResNet")
     ap.add_argument("--resolution", type=int, default=defaults.encoder_resolution,
                     help="encoder_resolution of a ResNet G-Net")
+    ap.add_argument("--grasp-width", type=int, default=defaults.grasp_width,
+                    help="grasp_width of the fcn G-Net (channels of its quarter-resolution layers)")
     ap.add_argument("--are-resolution", type=int, default=defaults.are_encoder_resolution)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--precision", default=defaults.precision, choices=PRECISIONS,
@@ -179,10 +181,12 @@ def main() -> int:
     rng = np.random.default_rng(0)
     torch.manual_seed(0)
     cfg = METHOD_CONFIGS[args.policy](backbone=args.backbone, encoder_resolution=args.resolution,
+                                      grasp_width=args.grasp_width,
                                       are_encoder_resolution=args.are_resolution, device=args.device,
                                       precision=args.precision)
     policy = POLICY_CLASSES[args.policy](cfg).to(args.device).eval()
-    print(f"{args.policy}: G-Net {args.backbone}, ARE-Net {cfg.are_backbone} at {args.are_resolution} px, "
+    width = f" (width {args.grasp_width})" if args.backbone == "fcn" else ""
+    print(f"{args.policy}: G-Net {args.backbone}{width}, ARE-Net {cfg.are_backbone} at {args.are_resolution} px, "
           f"on {args.device} ({torch.get_num_threads()} CPU threads), computing in "
           f"{str(compute_dtype(args.precision, args.device)).removeprefix('torch.')} (precision {args.precision})")
 
@@ -207,7 +211,7 @@ def main() -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
-            "policy": args.policy, "backbone": args.backbone, "threads": torch.get_num_threads(),
+            "policy": args.policy, "backbone": args.backbone, "grasp_width": args.grasp_width, "threads": torch.get_num_threads(),
             "precision": args.precision, "dtype": str(compute_dtype(args.precision, args.device)),
             "decision_ms": 1000 * d["total"], "parts_ms": {k: 1000 * v for k, v in d.items() if k != "total"},
             "train_samples_per_s": t["samples_per_s"], "update_s": t["update_s"],

@@ -44,7 +44,7 @@ def test_the_views_a_few_at_a_time_give_the_map_of_one_pass(monkeypatch, pass_by
     import cgtl_lr.policies.cgtl.grasp_fcn as grasp_fcn
 
     torch.manual_seed(0)
-    net = RotatedGraspNet(18).eval()
+    net = RotatedGraspNet(18, width=32).eval()  # (a 16-channel stem: 802 kB a 112-px view)
     depth = torch.from_numpy(np.stack([scene(1), scene(2)]))[:, None]
     target = torch.tensor([[0.1, 0.7], [-0.2, 0.6]])
     with torch.no_grad():

@@ -26,13 +26,15 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.nn.utils.fusion import fuse_conv_bn_weights
 
+from cgtl_lr.policies.cgtl.configuration_cgtl import CGTLConfig
 from cgtl_lr.policies.grasp_geometry import rotated_views, rotation_thetas, unrotated_maps
 
 
-# A full-resolution activation of the FCN's passes on a CPU: the 18 views of a bin at once
-# (14 MB each at 112 px) leave the cache between layers; 6 at a time took 54-57 ms against
-# 85-93 ms on a 2-vCPU AMD EPYC (float32, AVX2; the same values).
-CPU_PASS_BYTES = 5_000_000
+# A full-resolution activation of the FCN's passes on a CPU (2-vCPU AMD EPYC, float32, AVX2; the
+# same values either way). Width 32: the 18 views of a bin at once (14 MB each at 112 px)
+# leave the cache between layers; 6 or 9 at a time took 50-72 ms against 65-95 ms. Width 16
+# (7 MB): one pass is the fastest, 31-35 ms against 35-40 with 12 views and 39-45 with 6.
+CPU_PASS_BYTES = 7_500_000
 
 
 class ConvBNReLU(nn.Sequential):
@@ -97,7 +99,7 @@ class OrientedGraspFCN(nn.Module):
     keep the millimetres (where a finger lands beside an edge).
     """
 
-    def __init__(self, in_channels: int, width: int = 32, target_channels: int = 2):
+    def __init__(self, in_channels: int, width: int = CGTLConfig.grasp_width, target_channels: int = 2):
         super().__init__()
         w = width
         self.stem = conv(in_channels, w // 2)
@@ -128,8 +130,9 @@ class RotatedGraspNet(nn.Module):
     have (the learner's reward scale); `logits` gives the raw values for a BCE loss.
     """
 
-    def __init__(self, rotations: int, resolution: int = 112, width: int = 32, use_color: bool = False,
-                 depth_scale: float = 0.05, q_max: float = 1.0, patch: int = 79, wall_height: float = 0.06):
+    def __init__(self, rotations: int, resolution: int = CGTLConfig.grasp_resolution,
+                 width: int = CGTLConfig.grasp_width, use_color: bool = False, depth_scale: float = 0.05,
+                 q_max: float = 1.0, patch: int = 79, wall_height: float = CGTLConfig.bin_wall_height):
         super().__init__()
         self.rotations = rotations
         self.resolution = resolution

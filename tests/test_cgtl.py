@@ -154,6 +154,20 @@ def test_a_checkpoint_saved_without_the_drag_shortcut_acts_as_before(tmp_path):
     assert np.allclose(again.throw_values(obs, grasp), before, atol=1e-5)
 
 
+def test_a_checkpoint_of_the_old_grasp_width_loads_at_its_own_width(tmp_path):
+    """G-Net's default width went from 32 to 16: a width-32 checkpoint (e.g.
+    outputs/train/cgtl_r9) still loads at width 32 and chooses the grasp it chose."""
+    policy = small_policy("g_ipe", grasp_width=32)
+    assert policy.config.grasp_width != METHOD_CONFIGS["g_ipe"]().grasp_width  # (not the default)
+    obs = observation()
+    grasp = policy.choose_grasp(obs)
+    policy.save_pretrained(tmp_path)
+    again = type(policy).from_pretrained(str(tmp_path)).eval()
+    assert again.gnet.feature_channels == 32
+    again.reset(0)
+    assert again.choose_grasp(obs) == grasp
+
+
 def test_conservative_gap_is_logsumexp_over_allowed_actions_minus_the_data_action():
     q_all = torch.tensor([[0.0, 0.0, float("-inf")], [1.0, float("-inf"), float("-inf")]])
     gap = conservative_gap(q_all, torch.tensor([0.0, 1.0]))

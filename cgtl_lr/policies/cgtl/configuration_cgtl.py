@@ -38,8 +38,8 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     grasp_resolution: int = 112  # fcn: pixels across the bin it computes at (2.5 mm a pixel)
     # fcn: channels of its quarter-resolution layers. 16 (2026-12-21, 2-vCPU AMD EPYC, float32):
     # a quarter of 32's operations (1.0 against 4.0 GFLOP a bin), the README's recipe trains in
-    # 49 min against 64, and grasps as well (GSR 87.3 / 72.7 % seen / unseen against 85.3 / 69.3,
-    # 3 x 50 attempts; policies/README.md)
+    # 49 min against 64, and grasps about as well (GSR 80.9 / 75.2 % seen / unseen against
+    # 82.9 / 75.6 on 2 x 10 x 50 attempts; policies/README.md)
     grasp_width: int = 16
     grasp_use_color: bool = False  # fcn: colour joins depth as input
     bin_wall_height: float = BinConfig.wall_height  # fcn: the walls beyond the heightmap [m]

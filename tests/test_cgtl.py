@@ -4,6 +4,7 @@ recorded dataset, save/load, and resume equivalence."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -507,13 +508,68 @@ def test_offline_training_ranks_successful_grasps_above_failed_ones(mixed_datase
 
 
 def _tiny_run(root, out, **kw) -> CGTLTrainConfig:
+    kw.setdefault("online", OnlineConfig(attempts=3, max_attempts_per_session=2, scene=SceneConfig(num_objects=3)))
     return CGTLTrainConfig(
         dataset=DatasetRef("local/mixed", str(root)), output_dir=str(out),
         algorithm=DoubleDQNConfig(batch_size=2, target_update_period=3, epsilon_decay_attempts=4,
                                   cql_alpha=0.0),
         offline_steps=4, checkpoint_every=2, log_every=1, progress=False, seed=5,
-        are_net=AreNetTrainConfig(steps=2, batch_size=2),
-        online=OnlineConfig(attempts=3, max_attempts_per_session=2, scene=SceneConfig(num_objects=3)), **kw)
+        are_net=AreNetTrainConfig(steps=2, batch_size=2), **kw)
+
+
+def test_a_run_from_a_shared_grasp_net_trains_only_the_throw_agent_offline(mixed_dataset, tmp_path):
+    """grasp_from: G-Net (weights, target, optimizer) from another run of the same grasp reward;
+    the offline phase then leaves it alone and trains MTC-Net; ARE-Net's features of the
+    offline states come from a cache the first run wrote."""
+    from safetensors.torch import load_file
+
+    from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy
+
+    torch.manual_seed(1)
+    AreNetPolicy(AreNetConfig(encoder_resolution=64)).save_pretrained(tmp_path / "are_net")
+    are = str(tmp_path / "are_net")
+    cache = tmp_path / "shared" / "are_features.npz"
+    no_online = OnlineConfig(attempts=0)
+    shared = train_cgtl(_tiny_run(mixed_dataset, tmp_path / "g", online=no_online),
+                        METHOD_CONFIGS["g_ipe"](**SMALL, are_net_path=are))
+    run = _tiny_run(mixed_dataset, tmp_path / "m", online=no_online, grasp_from=shared["checkpoint"],
+                    are_features_cache=str(cache))
+    result = train_cgtl(run, METHOD_CONFIGS["cgtl_minus"](**SMALL, are_net_path=are))
+    assert result["offline_steps"] == 4 and cache.is_file()
+    source, trained = (load_file(str(Path(r["checkpoint"]) / "model.safetensors")) for r in (shared, result))
+    gnet = [k for k in source if k.startswith("gnet.")]
+    assert gnet and all(torch.equal(source[k], trained[k]) for k in gnet)  # G-Net untouched offline
+    fresh = POLICY_CLASSES["cgtl_minus"](METHOD_CONFIGS["cgtl_minus"](**SMALL)).state_dict()
+    assert any(not torch.equal(fresh[k], trained[k]) for k in trained if k.startswith("mtc."))
+    state = torch.load(Path(result["checkpoint"]) / "training_state.pt", weights_only=False)
+    assert state["algorithm"]["optimizers"]["grasp"]["state"]  # Adam's moments came with it
+
+    # The cache is read, not recomputed: the same features, the ARE-Net never called.
+    from cgtl_lr.learning.cgtl_training import store_are_features
+    from cgtl_lr.learning.replay import AgentBuffers
+
+    class NoCalls:
+        policy = POLICY_CLASSES["cgtl_minus"].from_pretrained(result["checkpoint"])
+
+        def state_keys(self, agent):
+            from cgtl_lr.learning.replay import ARE_FEATURES
+            return {ARE_FEATURES}
+
+        def are_features(self, color, depth):
+            raise AssertionError("computed again")
+
+    with np.load(cache) as saved:
+        rows = len(saved["features"])
+    buffers = AgentBuffers(rows + 3, 224, 0, "cpu")
+    buffers.store.size = rows
+    store_are_features(buffers, NoCalls(), cache=str(cache), source=str(Path(mixed_dataset).resolve()))
+    with np.load(cache) as saved:
+        assert np.array_equal(buffers.store.features[:rows], saved["features"])
+
+    # A G-Net trained for another grasp reward is refused, naming the flag.
+    with pytest.raises(ValueError, match="grasp_from: .* differs from this policy's in \\['reward'\\]"):
+        train_cgtl(_tiny_run(mixed_dataset, tmp_path / "x", online=no_online, grasp_from=shared["checkpoint"]),
+                   METHOD_CONFIGS["cgtl"](**SMALL, are_net_path=are))
 
 
 def test_resume_continues_to_the_same_result(mixed_dataset, tmp_path, monkeypatch):

@@ -200,11 +200,22 @@ def test_bench_presets_hold_only_what_differs_from_the_defaults():
     defaults = training_defaults()
     train, policy = CGTLTrainPipeline(), METHOD_CONFIGS["cgtl"]()
     assert defaults == {"recording": "sim_seen", "are_net_steps": train.are_net.steps,
-                        "offline_steps": train.offline_steps, "online_attempts": train.online.attempts,
+                        "grasp_offline_steps": train.offline_steps, "offline_steps": train.offline_steps, "online_attempts": train.online.attempts,
                         "backbone": policy.backbone, "are_backbone": policy.are_backbone, "device": "cpu"}
     for name, preset in PRESETS.items():
         assert set(preset) <= set(defaults), name
         assert [k for k, v in preset.items() if defaults[k] == v] == [], name
+
+
+def test_bench_shares_one_grasp_net_per_grasp_reward():
+    from cgtl_lr.evaluation.bench_paper import ALL_METHODS, grasp_groups
+
+    groups = grasp_groups(ALL_METHODS)
+    assert sorted(map(sorted, groups.values())) == [
+        ["cgtl", "cgtl_1", "cgtl_2", "cgtl_3", "cgtl_4", "cgtl_i"],  # r_g = r_0 + w r_t
+        ["cgtl_minus", "g_ipe", "g_ltr", "rpgt"]]  # r_g = r_0
+    assert all(name == f"grasp_{methods[0]}" for name, methods in groups.items())
+    assert grasp_groups(["g_ltr", "cgtl"]) == {"grasp_g_ltr": ["g_ltr"], "grasp_cgtl": ["cgtl"]}
 
 
 def test_bench_budget_is_the_defaults_with_the_preset_and_the_overrides():
@@ -228,8 +239,11 @@ def test_bench_train_args_train_the_method_with_the_budget(method, tmp_path):
     budget = {**bench.budget(), "offline_steps": 12, "online_attempts": 3, "backbone": "resnet34",
               "are_backbone": "resnet34"}
     run_dir = tmp_path / "methods" / method
-    args = train_args(method, bench, budget, "local/tiny", tmp_path / "data", "ckpt/are_net", run_dir)
+    args = train_args(method, bench, budget, "local/tiny", tmp_path / "data", "ckpt/are_net", run_dir,
+                      grasp_from=tmp_path / "shared" / "g")
     cfg = draccus.parse(config_class=CGTLTrainPipeline, args=args)
+    assert cfg.grasp_from == str(tmp_path / "shared" / "g")
+    assert cfg.are_features_cache == str(tmp_path / "shared" / "are_features.npz")  # one for every method
     assert type(cfg.policy) is METHOD_CONFIGS[method]
     assert dict(zip(SWITCHES, switches(cfg.policy))) == dict(zip(SWITCHES, METHODS[method]))
     assert (cfg.offline_steps, cfg.online.attempts, cfg.seed, cfg.progress, cfg.resume) == (12, 3, 4, False, True)

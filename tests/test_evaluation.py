@@ -203,26 +203,32 @@ def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
     from cgtl_lr.evaluation.bench_paper import BenchPaperConfig, run_bench
 
     root, _ = tiny_dataset
-    cfg = BenchPaperConfig(methods=["g_ipe"], splits=["seen"], rounds=1, attempts=2,
+    cfg = BenchPaperConfig(methods=["g_ipe", "g_ltr"], splits=["seen"], rounds=1, attempts=2,
                            output_dir=str(tmp_path / "bench"), dataset_repo_id="local/tiny",
-                           dataset_root=str(root), offline_steps=2, online_attempts=2,
-                           are_net_steps=1, progress=False)
+                           dataset_root=str(root), grasp_offline_steps=2, offline_steps=2, online_attempts=2,
+                           are_net_steps=1, progress=False)  # evaluations in 2 worker processes
     summary = run_bench(cfg)
     out = tmp_path / "bench"
     assert set(summary) == {"preset", "machine", "date", "minutes", "methods", "orderings"}  # one schema
-    assert set(summary["methods"]) == {"heuristic", "g_ipe"}
+    assert set(summary["methods"]) == {"heuristic", "g_ipe", "g_ltr"}
     assert set(summary["methods"]["g_ipe"]) == {"seen", "far_position"}  # the far study adds one
     rate = summary["methods"]["g_ipe"]["seen"]["gsr"]
     assert set(rate) == {"mean", "std", "ci95"} and rate["ci95"][0] <= rate["mean"] <= rate["ci95"][1]
-    assert summary["orderings"] == []  # no pair of the paper's orderings was evaluated
-    for split in ("seen", "far_position"):
-        written = json.loads((out / "methods" / "g_ipe" / f"eval_{split}" / "metrics.json").read_text())
-        assert written["totals"]["attempts"] == 2 and written["policy_type"] == "g_ipe"
+    assert [(r["a"], r["b"]) for r in summary["orderings"]] == [("g_ltr", "g_ipe")]  # the one pair evaluated
+    for method in ("g_ipe", "g_ltr"):
+        for split in ("seen", "far_position"):
+            written = json.loads((out / "methods" / method / f"eval_{split}" / "metrics.json").read_text())
+            assert written["totals"]["attempts"] == 2 and written["policy_type"] == method
+        # one G-Net pretrained offline for both (the same grasp reward), each method's run from it
+        assert json.loads((out / "methods" / method / "train_config.json").read_text())["grasp_from"] == str(
+            out / "shared" / "grasp_g_ipe" / "checkpoints" / "last")
+    run = json.loads((out / "run.json").read_text())
+    assert run["shared_gnets"] == {"grasp_g_ipe": ["g_ipe", "g_ltr"]}
     md = (out / "tables.md").read_text()
     assert "| G-IPE |" in md and "| CGTL | – | – | – |" in md
     for name in ("fig6_training_curves.png", "fig7_maps.png", "far_study.png"):
         assert (out / name).stat().st_size > 5000, name
-    assert (out / "far_study.md").read_text().count("\n") == 4  # header, rule, heuristic, G-IPE
+    assert (out / "far_study.md").read_text().count("\n") == 5  # header, rule, heuristic, G-IPE, G-LTR
     again = run_bench(cfg)  # everything on disk: nothing is trained or evaluated again
     assert again["methods"] == summary["methods"] and again["minutes"] <= summary["minutes"]
 
@@ -245,3 +251,22 @@ def test_the_far_studys_shift_is_a_welch_interval_that_can_hold_or_not():
     same = mean_shift(near, [0.011, 0.009, 0.012, 0.008, 0.010])
     assert same["ci95"][0] < 0 < same["ci95"][1] and not same["holds"]
     assert np.isnan(mean_shift([0.01], far)["diff"])  # one grasp near: no interval
+
+
+def test_the_far_study_table_reads_each_methods_stick_grasps(tmp_path):
+    """With grasps of stick-shaped objects near and far, the table has each method's offsets
+    and the shift with its interval (a per-split offset list once shadowed the grasp offsets)."""
+    from cgtl_lr.evaluation.figures import far_study, stick_objects
+
+    stick = sorted(stick_objects())[0]
+
+    def split(offset: float, grasps: int) -> dict:
+        return {"per_object": {stick: {"grasps": grasps, "mean_grasp_offset_from_com": offset}},
+                "tsr": {"mean": 0.5}}
+
+    results = {"cgtl": {"seen": split(0.01, 5), "far_position": split(0.03, 5)}}
+    offsets = {"cgtl": {"near": [0.010, 0.012, 0.008, 0.011, 0.009], "far": [0.030, 0.034, 0.028, 0.031, 0.033]}}
+    far_study(results, tmp_path / "far.png", tmp_path / "far.md", offsets)
+    row = (tmp_path / "far.md").read_text().splitlines()[2]
+    assert row.startswith("| CGTL | 5 | 1.0 cm | 5 | 3.0 cm |"), row
+    assert "+2.1 cm" in row and "(larger than its interval)" in row

@@ -3,18 +3,22 @@
     cgtl-bench-paper [--preset=reduced|full] [--methods='[cgtl,g_ipe]'] [--output_dir=DIR]
 
 1. The offline data (`dataset`, recorded with recorders/<preset's recording>.yaml if missing).
-2. One ARE-Net for every method (the same budget and seed; or `are_net_path`).
+2. What the methods share by design, computed once: one ARE-Net for every method (or
+   `are_net_path`), and one G-Net pretrained offline per grasp reward (`grasp_groups`: the six
+   methods whose r_g holds the throw term share one, the four whose r_g is r_0 alone another).
 3. Each method of Table I and the Table IV ablations trained with `cgtl-train`'s code from
-   policies/cgtl.yaml and `--policy.type=<method>`, with the preset's budget: the same offline
-   updates, online attempts and seed for all.
+   policies/cgtl.yaml and `--policy.type=<method>`, starting from its group's G-Net: the same
+   offline throw updates, online attempts and seed for all.
 4. Each trained method, and the heuristic (no training), evaluated with `cgtl-eval`'s code on
-   the seen, unseen and new-position splits (and the far position for the far study).
+   the seen, unseen and new-position splits (and the far position for the far study), on the
+   same seeded scenes (the seed gives every method the same bins and targets), in
+   `eval_workers` processes side by side.
 5. tables.md and table_*.csv in the paper's layout beside its numbers; figures: online
    training curves (Fig. 6), Q_g / ARC-map / compensation maps of sample scenes (Figs. 7-8),
    the far-position grasp study (where on stick-shaped objects each method grasps).
 
 Every stage writes its results to its own directory and is skipped when they are there, so a
-killed bench resumes where it stopped. Presets: `reduced` finishes on a 2-core CPU within 2
+killed bench resumes where it stopped. Presets: `reduced` is sized for a 2-core CPU within 2
 hours; `full` is the paper's budget (1,000 ARE-Net samples, 2,000 training attempts, ResNet-50)
 and wants a GPU.
 """
@@ -24,7 +28,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,15 +41,18 @@ logger = logging.getLogger(__name__)
 
 ALL_METHODS = TABLE_I_III_METHODS + [m for m in ABLATION_METHODS if m not in TABLE_I_III_METHODS]
 
-# What a preset changes of the training defaults (`training_defaults`).
+# What a preset changes of the training defaults (`training_defaults`). `grasp_offline_steps`:
+# the shared G-Nets' offline updates; `offline_steps`: each method's offline throw updates
+# (from its group's G-Net); `online_attempts`: each method's online attempts (both agents).
 PRESETS = {
-    # 2-core CPU, under 2 hours: the defaults (ResNet-18 at 224 px on the CPU, ARE-Net 300
-    # steps on sim_seen, 300 offline updates) with half the online attempts (about 10 min a
-    # method with the CQL term and the depth shortcut; README).
-    "reduced": {"online_attempts": 100},
+    # 2-core CPU, under 2 hours (README, "The paper's experiments"): the fcn G-Net, ARE-Net's
+    # 300 steps on sim_seen, the CGTL recipe's 1,600 offline grasp updates once per grasp
+    # reward, then 200 throw updates and 100 online attempts a method.
+    "reduced": {"grasp_offline_steps": 1600, "offline_steps": 200, "online_attempts": 100},
     # The paper's budget (III-D): >= 1,000 ARE-Net samples, 2,000 training attempts, ResNet-50.
-    "full": {"recording": "sim_seen_full", "are_net_steps": 3000, "offline_steps": 2000,
-             "online_attempts": 2000, "backbone": "resnet50", "are_backbone": "resnet50", "device": "cuda"},
+    "full": {"recording": "sim_seen_full", "are_net_steps": 3000, "grasp_offline_steps": 2000,
+             "offline_steps": 2000, "online_attempts": 2000, "backbone": "resnet50", "are_backbone": "resnet50",
+             "device": "cuda"},
 }
 
 
@@ -57,7 +64,7 @@ def training_defaults() -> dict:
 
     train, policy = CGTLTrainConfig(), CGTLConfig()
     return {"recording": "sim_seen", "are_net_steps": train.are_net.steps,
-            "offline_steps": train.offline_steps, "online_attempts": train.online.attempts,
+            "grasp_offline_steps": train.offline_steps, "offline_steps": train.offline_steps, "online_attempts": train.online.attempts,
             "backbone": policy.backbone, "are_backbone": policy.are_backbone, "device": policy.device}
 
 
@@ -66,15 +73,18 @@ class BenchPaperConfig:
     preset: str = "reduced"
     methods: list[str] = field(default_factory=lambda: list(ALL_METHODS))
     splits: list[str] = field(default_factory=lambda: ["seen", "unseen", "new_position"])
-    # cgtl-eval's defaults (the paper's 3 rounds of 20 attempts on each split)
+    # 3 rounds of 50 attempts a split (cgtl-eval's default is the paper's 3 x 20): about 150
+    # attempts, so that a 10-point rate difference is resolved
     rounds: int = EvalSettings.rounds
-    attempts: int = EvalSettings.attempts  # per round
+    attempts: int = 50  # per round
+    eval_workers: int = 2  # evaluations side by side, each in its own process (1 torch thread each)
     far_study: bool = True  # also evaluate on the far position and compare grasp offsets
     output_dir: str = "outputs/bench_paper"
     are_net_path: str | None = None  # reuse an ARE-Net checkpoint instead of training one
     dataset_repo_id: str | None = None  # offline data other than the preset's recording
     dataset_root: str | None = None
     # Overrides of the preset's budget (None: the preset's).
+    grasp_offline_steps: int | None = None
     offline_steps: int | None = None
     online_attempts: int | None = None
     are_net_steps: int | None = None
@@ -88,7 +98,7 @@ class BenchPaperConfig:
         if self.preset not in PRESETS:
             raise ValueError(f"preset: expected one of {list(PRESETS)}, got {self.preset!r}")
         budget = {**training_defaults(), **PRESETS[self.preset]}
-        for key in ("offline_steps", "online_attempts", "are_net_steps", "backbone", "are_backbone", "device"):
+        for key in ("grasp_offline_steps", "offline_steps", "online_attempts", "are_net_steps", "backbone", "are_backbone", "device"):
             if getattr(self, key) is not None:
                 budget[key] = getattr(self, key)
         if budget["device"] == "cuda":
@@ -108,6 +118,10 @@ class BenchPaperConfig:
         bad = [s for s in self.splits if s not in SPLITS or s == "custom"]
         if bad:
             raise ValueError(f"splits: expected names from {[s for s in SPLITS if s != 'custom']}, got {bad}")
+        for name in ("rounds", "attempts", "eval_workers"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name}: expected an integer >= 1, got {value!r}")
         self.budget()
 
 
@@ -147,39 +161,74 @@ def ensure_are_net(cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path
     return str(ckpt)
 
 
+def grasp_groups(methods) -> dict[str, list[str]]:
+    """{group: methods} of the methods whose G-Net learns the same offline (the same grasp
+    reward r_g and the same G-Net), named after the first: pretrained once for all of them."""
+    from cgtl_lr.learning.cgtl_training import GNET_CONFIG_FIELDS
+    from cgtl_lr.policies.cgtl import METHOD_CONFIGS
+    from cgtl_lr.utils.jsonable import jsonable
+
+    groups: dict[str, list[str]] = {}
+    for method in methods:
+        c = jsonable(METHOD_CONFIGS[method]())
+        key = json.dumps([c["reward"]] + [c[k] for k in GNET_CONFIG_FIELDS], sort_keys=True)
+        groups.setdefault(key, []).append(method)
+    return {f"grasp_{ms[0]}": ms for ms in groups.values()}
+
+
 def train_args(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path,
-               are_net: str, run_dir: Path) -> list[str]:
+               are_net: str, run_dir: Path, grasp_from: Path | None = None) -> list[str]:
     """`cgtl-train`'s arguments for one method: policies/cgtl.yaml, the method's policy type and
-    the preset's budget."""
+    the preset's budget; with `grasp_from`, its G-Net starts from that shared checkpoint."""
     from cgtl_lr.paths import policies_root
 
-    return [f"--config_path={policies_root() / 'cgtl.yaml'}", f"--policy.type={method}",
+    args = [f"--config_path={policies_root() / 'cgtl.yaml'}", f"--policy.type={method}",
             f"--dataset.repo_id={repo_id}", f"--dataset.root={root}", f"--output_dir={run_dir}",
             f"--offline_steps={budget['offline_steps']}", f"--online.attempts={budget['online_attempts']}",
             f"--policy.backbone={budget['backbone']}", f"--policy.are_backbone={budget['are_backbone']}",
             f"--policy.are_net_path={are_net}", f"--policy.device={budget['device']}",
             f"--seed={cfg.seed}", f"--progress={str(cfg.progress).lower()}",
-            "--resume=true"]  # a killed bench continues this method's run where it stopped
+            "--resume=true",  # a killed bench continues this method's run where it stopped
+            # ARE-Net's features of the offline states, computed once for every method
+            f"--are_features_cache={run_dir.parent.parent / 'shared' / 'are_features.npz'}"]
+    return args + ([f"--grasp_from={grasp_from}"] if grasp_from is not None else [])
 
 
-def train_method(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path,
-                 are_net: str, out: Path) -> Path:
-    """Train one method (policies/cgtl.yaml, `--policy.type=<method>`) with the preset's budget."""
+def train_once(run_dir: Path, message: str, args: list[str]) -> Path:
+    """`cgtl-train` with `args` into `run_dir`, unless a finished run is there; its checkpoint."""
     import draccus
 
     import cgtl_lr.policies.cgtl  # noqa: F401  (registers the method types draccus parses)
     from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline, train_cgtl
 
+    if not (run_dir / "metrics.json").is_file():
+        print(message)
+        train_cfg = draccus.parse(config_class=CGTLTrainPipeline, args=args)
+        train_cgtl(train_cfg, train_cfg.policy)
+    return run_dir / "checkpoints" / "last"
+
+
+def ensure_shared_gnet(group: str, methods: list[str], cfg: BenchPaperConfig, budget: dict, repo_id: str,
+                       root: Path, are_net: str, out: Path) -> Path:
+    """The G-Net of a grasp group, trained offline once: the group's first method without
+    MTC-Net (`policy.compensation=false`), `grasp_offline_steps` grasp updates, no online phase."""
+    run_dir = out / "shared" / group
+    args = train_args(methods[0], cfg, budget, repo_id, root, are_net, run_dir)
+    args = [a for a in args if not a.startswith(("--offline_steps=", "--online.attempts="))] + [
+        f"--offline_steps={budget['grasp_offline_steps']}", "--online.attempts=0", "--policy.compensation=false"]
+    return train_once(run_dir, f"pretraining the G-Net of {', '.join(methods)} ({group}): "
+                               f"{budget['grasp_offline_steps']} offline grasp updates, once", args)
+
+
+def train_method(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path,
+                 are_net: str, out: Path, grasp_from: Path | None = None) -> Path:
+    """Train one method (policies/cgtl.yaml, `--policy.type=<method>`) with the preset's budget,
+    its G-Net from `grasp_from` (its group's, pretrained offline) where given."""
     run_dir = out / "methods" / method
-    ckpt = run_dir / "checkpoints" / "last"
-    if (run_dir / "metrics.json").is_file():
-        return ckpt
-    args = train_args(method, cfg, budget, repo_id, root, are_net, run_dir)
-    train_cfg = draccus.parse(config_class=CGTLTrainPipeline, args=args)
-    print(f"training {method}: {budget['offline_steps']} offline updates, "
-          f"{budget['online_attempts']} online attempts")
-    train_cgtl(train_cfg, train_cfg.policy)
-    return ckpt
+    return train_once(run_dir, f"training {method}: {budget['offline_steps']} offline "
+                               f"{'throw ' if grasp_from is not None else ''}updates, "
+                               f"{budget['online_attempts']} online attempts",
+                      train_args(method, cfg, budget, repo_id, root, are_net, run_dir, grasp_from))
 
 
 def evaluate_method(method: str, checkpoint: Path | None, split: str, cfg: BenchPaperConfig,
@@ -194,6 +243,48 @@ def evaluate_method(method: str, checkpoint: Path | None, split: str, cfg: Bench
     evaluate(EvalConfig(policy=policy, eval=EvalSettings(split=split, rounds=cfg.rounds, attempts=cfg.attempts),
                         output_dir=str(eval_dir), seed=cfg.seed, progress=cfg.progress))
     return json.loads((eval_dir / "metrics.json").read_text())  # as written: NaN is null
+
+
+def _evaluate_in_worker(job: tuple) -> tuple[str, str, dict, float]:
+    """One evaluation in a worker process of `evaluate_all` (torch on its share of the cores)."""
+    from cgtl_lr.utils.threads import configure_torch_threads
+
+    method, checkpoint, split, cfg, budget, out = job
+    configure_torch_threads(cfg.eval_workers)
+    t0 = time.perf_counter()
+    metrics = evaluate_method(method, checkpoint, split, cfg, budget, out)
+    return method, split, metrics, time.perf_counter() - t0
+
+
+def evaluate_all(jobs: list[tuple[str, Path | None]], splits: list[str], cfg: BenchPaperConfig,
+                 budget: dict, out: Path) -> tuple[dict, dict]:
+    """Every (method, checkpoint) on every split, `cfg.eval_workers` evaluations at a time:
+    ({method: {split: metrics}}, {method: seconds of evaluation})."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm.auto import tqdm
+
+    todo = [(m, c, s, replace(cfg, progress=False), budget, out) for m, c in jobs for s in splits]
+    results: dict[str, dict] = {m: {} for m, _ in jobs}
+    seconds: dict[str, float] = {m: 0.0 for m, _ in jobs}
+    bar = tqdm(total=len(todo), desc="evaluations", disable=not cfg.progress, dynamic_ncols=True)
+
+    def done(method, split, metrics, dt) -> None:
+        results[method][split] = metrics
+        seconds[method] += dt
+        bar.update(1)
+        bar.set_postfix_str(f"{method} {split} GSR {_fmt(metrics['gsr']['mean'])} TSR {_fmt(metrics['tsr']['mean'])}")
+
+    if cfg.eval_workers == 1:
+        for job in todo:
+            done(*_evaluate_in_worker(job))
+    else:
+        with ProcessPoolExecutor(cfg.eval_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for future in as_completed([pool.submit(_evaluate_in_worker, job) for job in todo]):
+                done(*future.result())
+    bar.close()
+    return {m: {s: by[s] for s in splits} for m, by in results.items()}, seconds
 
 
 # ----------------------------------------------------------------------------- the bench
@@ -217,22 +308,32 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
     splits = list(cfg.splits) + (["far_position"] if cfg.far_study and "far_position" not in cfg.splits else [])
     if cfg.far_study and "seen" not in splits:
         splits.insert(0, "seen")
-    results: dict[str, dict] = {"heuristic": {}}
-    timings: dict[str, float] = {}
-    for split in splits:
-        results["heuristic"][split] = evaluate_method("heuristic", None, split, cfg, budget, out)
+    timings: dict[str, float] = {"data_and_are_net": round(time.perf_counter() - started, 1)}
+    groups = grasp_groups(cfg.methods)
+    shared: dict[str, Path] = {}
+    for group, methods in groups.items():
+        t0 = time.perf_counter()
+        ckpt = ensure_shared_gnet(group, methods, cfg, budget, repo_id, root, are_net, out)
+        shared.update({m: ckpt for m in methods})
+        timings[group] = round(time.perf_counter() - t0, 1)
+    checkpoints: list[tuple[str, Path | None]] = [("heuristic", None)]
     for method in cfg.methods:
         t0 = time.perf_counter()
-        ckpt = train_method(method, cfg, budget, repo_id, root, are_net, out)
-        results[method] = {split: evaluate_method(method, ckpt, split, cfg, budget, out) for split in splits}
-        timings[method] = round(time.perf_counter() - t0, 1)
-        print(f"{method}: " + ", ".join(
-            f"{s} TSR {_fmt(results[method][s]['tsr']['mean'])}" for s in splits) + f" ({timings[method]:.0f} s)")
+        checkpoints.append((method, train_method(method, cfg, budget, repo_id, root, are_net, out, shared[method])))
+        timings[f"train_{method}"] = round(time.perf_counter() - t0, 1)
+    t0 = time.perf_counter()
+    results, eval_seconds = evaluate_all(checkpoints, splits, cfg, budget, out)
+    timings["evaluations"] = round(time.perf_counter() - t0, 1)
+    timings.update({f"eval_{m}": round(t, 1) for m, t in eval_seconds.items()})
+    for method in cfg.methods:
+        print(f"{method}: " + ", ".join(f"{s} TSR {_fmt(results[method][s]['tsr']['mean'])}" for s in splits))
     seconds = time.perf_counter() - started
-    header = (f"Preset `{cfg.preset}`: ARE-Net {budget['are_net_steps']} steps, "
-              f"{budget['offline_steps']} offline updates + {budget['online_attempts']} online attempts "
-              f"per method, {budget['backbone']}, {cfg.rounds} rounds of {cfg.attempts} attempts per "
-              f"split, seed {cfg.seed}; {seconds / 60:.0f} min in all (this run's stages).")
+    header = (f"Preset `{cfg.preset}`: ARE-Net {budget['are_net_steps']} steps; one G-Net a grasp reward "
+              f"({budget['grasp_offline_steps']} offline updates, shared by "
+              + "; ".join(", ".join(ms) for ms in groups.values())
+              + f"); then {budget['offline_steps']} offline throw updates + {budget['online_attempts']} online "
+              f"attempts per method, {budget['backbone']}, {cfg.rounds} rounds of {cfg.attempts} attempts per "
+              f"split on the same seeded scenes, seed {cfg.seed}; {seconds / 60:.0f} min in all (this run's stages).")
     tables = write_tables(results, out, header=header)
     ordering = {s: tsr_ordering(results, s) for s in cfg.splits if s in ("seen", "unseen", "new_position")}
     figure_paths = []
@@ -247,7 +348,8 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
             logger.warning("%s not written: %s", name, exc)
     summary = paper_summary(results, cfg.preset, seconds, splits)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "run.json").write_text(json.dumps({"budget": budget, "timings": timings, "tables": str(tables),
+    (out / "run.json").write_text(json.dumps({"budget": budget, "shared_gnets": groups, "timings": timings,
+                                              "tables": str(tables),
                                               "figures": figure_paths, "tsr_ordering": ordering}, indent=1))
     return summary
 

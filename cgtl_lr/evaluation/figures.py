@@ -121,10 +121,10 @@ def far_study(results: dict, path: Path, table_path: Path | None = None, offsets
             per = by_split[split]["per_object"]
             mine = {k: v for k, v in per.items() if k in sticks}
             grasps = sum(v["grasps"] for v in mine.values())
-            offsets = [v["mean_grasp_offset_from_com"] * v["grasps"] for v in mine.values()
-                       if v["mean_grasp_offset_from_com"] is not None and not _nan(v["mean_grasp_offset_from_com"])]
+            weighted = [v["mean_grasp_offset_from_com"] * v["grasps"] for v in mine.values()
+                        if v["mean_grasp_offset_from_com"] is not None and not _nan(v["mean_grasp_offset_from_com"])]
             row[f"{label}_stick_grasps"] = grasps
-            row[f"{label}_offset_cm"] = 100 * sum(offsets) / grasps if grasps and offsets else math.nan
+            row[f"{label}_offset_cm"] = 100 * sum(weighted) / grasps if grasps and weighted else math.nan
             row[f"{label}_tsr"] = (by_split[split]["tsr"]["mean"])
         mine = (offsets or {}).get(method)
         row["shift"] = mean_shift(mine["near"], mine["far"]) if mine else None

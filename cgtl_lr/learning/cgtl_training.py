@@ -91,6 +91,15 @@ class CGTLTrainConfig:
     output_dir: str | None = None  # default: outputs/train/<policy.type>
     algorithm: DoubleDQNConfig = field(default_factory=DoubleDQNConfig)
     offline_steps: int = 300
+    # A checkpoint whose G-Net (its weights, target and optimizer state) this run starts from,
+    # its offline grasp updates done: one G-Net pretrained offline once for the methods that
+    # share its grasp reward (cgtl-bench-paper). The offline phase then trains the throw agent
+    # alone (`offline_steps` throw updates; none without MTC-Net); online trains both.
+    grasp_from: str | None = None
+    # A file of ARE-Net's features of the offline data's states (written by the first run that
+    # computes them, read by later runs with the same ARE-Net and data: cgtl-bench-paper's
+    # methods share one); None: computed every run.
+    are_features_cache: str | None = None
     online: OnlineConfig = field(default_factory=OnlineConfig)
     are_net: AreNetFirstConfig = field(default_factory=AreNetFirstConfig)
     checkpoint_every: int = 100  # offline updates between checkpoints (online: every session)
@@ -190,11 +199,12 @@ class MixedBatches:
     through lerobot's OnlineOfflineMixer."""
 
     def __init__(self, offline: AgentBuffers, online: AgentBuffers | None, cfg: CGTLTrainConfig,
-                 learn_grasp_online: bool):
+                 learn_grasp_online: bool, learn_grasp: bool = True):
         from lerobot.rl.data_sources.data_mixer import OnlineOfflineMixer
 
         self.offline, self.online, self.cfg = offline, online, cfg
         self.learn_grasp_online = learn_grasp_online
+        self.learn_grasp = learn_grasp  # False: throw batches only (grasp None)
         self.OnlineOfflineMixer = OnlineOfflineMixer
 
     def _sample(self, offline_buf, online_buf, use_online: bool, b: int):
@@ -212,16 +222,47 @@ class MixedBatches:
     def __next__(self) -> dict:
         on = self.online
         a = self.cfg.algorithm
-        return {"grasp": self._sample(self.offline.grasp, on.grasp if on else None, self.learn_grasp_online,
-                                      a.grasp_batch_size),
+        grasp = (self._sample(self.offline.grasp, on.grasp if on else None, self.learn_grasp_online,
+                              a.grasp_batch_size) if self.learn_grasp else None)
+        return {"grasp": grasp,
                 "throw": self._sample(self.offline.throw, on.throw if on else None, True, a.batch_size)}
 
 
-def store_are_features(buffers: AgentBuffers, algo: DoubleDQN, start: int = 0) -> None:
+def store_are_features(buffers: AgentBuffers, algo: DoubleDQN, start: int = 0, cache: str | None = None,
+                       source: str = "") -> None:
     """ARE-Net's features of the stored states from row `start`, where throw updates read them
-    (frozen: computed once a state, not once a sample)."""
-    if ARE_FEATURES in algo.state_keys("throw"):
+    (frozen: computed once a state, not once a sample). With `cache` (a .npz file) the features
+    of all rows are read from it when it was written for the same ARE-Net weights, `source`
+    (the data) and row count, else computed and written there."""
+    if ARE_FEATURES not in algo.state_keys("throw"):
+        return
+    if cache is None or start != 0:
         buffers.fill_features(algo.are_features, start)
+        return
+    store, path = buffers.store, Path(cache)
+    key = json.dumps({"are_net": _weights_digest(algo.policy.are_net), "source": source, "rows": store.size})
+    if path.is_file():
+        with np.load(path) as saved:
+            if str(saved["key"]) == key:
+                store.features = np.zeros((store.capacity, *saved["features"].shape[1:]), np.int16)
+                store.features[:store.size] = saved["features"]
+                return
+    buffers.fill_features(algo.are_features, start)
+    if store.features is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, key=np.array(key), features=store.features[:store.size])
+        tmp.rename(path)  # whole or absent
+
+
+def _weights_digest(module: torch.nn.Module) -> str:
+    import hashlib
+
+    digest = hashlib.sha256()
+    for name, t in sorted(module.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(t.detach().cpu().contiguous().view(-1).view(torch.uint8).numpy().tobytes())
+    return digest.hexdigest()
 
 
 def _device_sample(buffer):
@@ -231,6 +272,35 @@ def _device_sample(buffer):
 
 
 # ----------------------------------------------------------------------------- the pipeline
+GNET_CONFIG_FIELDS = ("backbone", "grasp_resolution", "grasp_width", "grasp_use_color", "bin_wall_height",
+                      "encoder_resolution", "image_size", "rotations", "fusion_channels")
+
+
+def load_grasp_agent(path: str, policy, algo: DoubleDQN) -> None:
+    """G-Net's weights, its target network and its optimizer's state from the checkpoint of
+    another run (`CGTLTrainConfig.grasp_from`); its G-Net and grasp reward must be this policy's."""
+    from safetensors.torch import load_file
+
+    ckpt = Path(path)
+    if not (ckpt / "model.safetensors").is_file() or not (ckpt / "training_state.pt").is_file():
+        raise FileNotFoundError(f"grasp_from: expected a training checkpoint (model.safetensors and "
+                                f"training_state.pt) in {ckpt}")
+    theirs = json.loads((ckpt / "config.json").read_text())
+    ours = jsonable(policy.config)
+    differ = [k for k in GNET_CONFIG_FIELDS if theirs.get(k) != ours.get(k)]
+    if theirs.get("reward") != ours.get("reward"):
+        differ.append("reward")
+    if differ:
+        raise ValueError(f"grasp_from: {ckpt}'s G-Net differs from this policy's in {differ}")
+    weights = load_file(str(ckpt / "model.safetensors"))
+    policy.gnet.load_state_dict({k[len("gnet."):]: v for k, v in weights.items() if k.startswith("gnet.")})
+    state = load_training_state(ckpt)["algorithm"]
+    algo.target_gnet.load_state_dict({k[len("target_gnet."):]: v for k, v in state["targets"].items()
+                                      if k.startswith("target_gnet.")})
+    algo.optimizers["grasp"].load_state_dict(state["optimizers"]["grasp"])
+    algo.schedulers["grasp"].load_state_dict(state["schedulers"]["grasp"])
+
+
 def prepare_are_net(cfg: CGTLTrainConfig, policy, out: Path, processes: Processes | None = None) -> None:
     """Fill the policy's ARE-Net: from its checkpoint, or trained here on the offline data."""
     from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy
@@ -289,6 +359,9 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg, processes: Processes | None = N
     policy.to(device)
     policy.reset(cfg.seed)
     algo = DoubleDQN(policy, cfg.algorithm, processes)
+    if cfg.grasp_from and not resuming:
+        load_grasp_agent(cfg.grasp_from, policy, algo)
+        print(f"G-Net from {cfg.grasp_from}: the offline phase trains the throw agent alone")
     if processes.count > 1:  # each process its own augmentations from here on
         torch.manual_seed(processes.seed(cfg.seed))
     rewards = policy.config.reward
@@ -298,7 +371,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg, processes: Processes | None = N
     root = cfg.dataset.resolved_root()
     print(f"offline data: {root}")
     offline = offline_buffers(root, policy, cfg, device, processes.seed(cfg.seed))
-    store_are_features(offline, algo)
+    store_are_features(offline, algo, cache=cfg.are_features_cache, source=str(root.resolve()))
     online = AgentBuffers(cfg.max_replay_attempts, offline.store.color.shape[1], processes.seed(cfg.seed + 10),
                           device, throw_channels(policy, cfg))
     for agent, b in (("grasp", offline.grasp), ("throw", offline.throw), ("grasp", online.grasp),
@@ -322,21 +395,23 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg, processes: Processes | None = N
     start = time.perf_counter()
 
     # ---- offline phase: Double DQN on the recorded attempts -----------------------------
-    batches = MixedBatches(offline, None, cfg, learn_grasp_online=True)
-    bar = tqdm(total=cfg.offline_steps, initial=progress["offline_steps"], desc=f"{policy.name} offline",
+    batches = MixedBatches(offline, None, cfg, learn_grasp_online=True, learn_grasp=not cfg.grasp_from)
+    # With G-Net from `grasp_from` and no MTC-Net there is nothing to learn offline.
+    offline_steps = 0 if cfg.grasp_from and policy.mtc is None else cfg.offline_steps
+    bar = tqdm(total=offline_steps, initial=progress["offline_steps"], desc=f"{policy.name} offline",
                disable=not (cfg.progress and main), dynamic_ncols=True)
     policy.train()
-    while progress["offline_steps"] < cfg.offline_steps:
+    while progress["offline_steps"] < offline_steps:
         stats = algo.update(batches)
         progress["offline_steps"] += 1
         bar.update(1)
         step = progress["offline_steps"]
-        if step % cfg.log_every == 0 or step == cfg.offline_steps:
+        if step % cfg.log_every == 0 or step == offline_steps:
             logs = stats.to_log_dict()
             bar.set_postfix(grasp_loss=f"{logs.get('grasp_loss', 0):.3f}", throw_loss=f"{logs.get('throw_loss', 0):.3f}")
             log.log({"phase": "offline", "step": step, "attempts": 0,
                      "lr": algo.optimizers["grasp"].param_groups[0]["lr"], **logs})
-        if step % cfg.checkpoint_every == 0 or step == cfg.offline_steps:
+        if step % cfg.checkpoint_every == 0 or step == offline_steps:
             save_checkpoint(out, policy, algo, progress, [offline, online], online, processes)
     bar.close()
 

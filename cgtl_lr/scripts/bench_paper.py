@@ -1,7 +1,8 @@
 """cgtl-bench-paper: the paper's Tables I-IV and Figs. 6-8 in simulation, in one command.
 
     cgtl-bench-paper [--preset=reduced|full] [--methods='[cgtl,g_ltr,g_ipe]'] \\
-        [--splits='[seen,unseen,new_position]'] [--rounds=3] [--attempts=20] \\
+        [--splits='[seen,unseen,new_position]'] [--rounds=3] [--attempts=50] [--eval_workers=2] \\
+        [--grasp_offline_steps=N] [--offline_steps=N] [--online_attempts=N] \\
         [--output_dir=outputs/bench_paper] [--are_net_path=CKPT] [--seed=0]
 
 Stages already done (their results on disk) are skipped: rerun the command to resume.

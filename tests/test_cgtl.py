@@ -545,7 +545,7 @@ def test_a_run_from_a_shared_grasp_net_trains_only_the_throw_agent_offline(mixed
     assert state["algorithm"]["optimizers"]["grasp"]["state"]  # Adam's moments came with it
 
     # The cache is read, not recomputed: the same features, the ARE-Net never called.
-    from cgtl_lr.learning.cgtl_training import store_are_features
+    from cgtl_lr.learning.shared_start import store_are_features
     from cgtl_lr.learning.replay import AgentBuffers
 
     class NoCalls:

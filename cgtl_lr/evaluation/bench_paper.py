@@ -164,7 +164,7 @@ def ensure_are_net(cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path
 def grasp_groups(methods) -> dict[str, list[str]]:
     """{group: methods} of the methods whose G-Net learns the same offline (the same grasp
     reward r_g and the same G-Net), named after the first: pretrained once for all of them."""
-    from cgtl_lr.learning.cgtl_training import GNET_CONFIG_FIELDS
+    from cgtl_lr.learning.shared_start import GNET_CONFIG_FIELDS
     from cgtl_lr.policies.cgtl import METHOD_CONFIGS
     from cgtl_lr.utils.jsonable import jsonable
 

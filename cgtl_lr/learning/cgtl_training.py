@@ -41,7 +41,8 @@ from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
 from cgtl_lr.learning.logs import RoundLog, TrainLogger
 from cgtl_lr.learning.counterfactual import counterfactual_rewards
 from cgtl_lr.learning.distributed import Processes
-from cgtl_lr.learning.replay import ARE_FEATURES, AgentBuffers
+from cgtl_lr.learning.replay import AgentBuffers
+from cgtl_lr.learning.shared_start import load_grasp_agent, store_are_features
 from cgtl_lr.recorders.frames import frame_to_attempt
 from cgtl_lr.rollout.attempt import Attempt
 from cgtl_lr.sim.config import SceneConfig
@@ -228,43 +229,6 @@ class MixedBatches:
                 "throw": self._sample(self.offline.throw, on.throw if on else None, True, a.batch_size)}
 
 
-def store_are_features(buffers: AgentBuffers, algo: DoubleDQN, start: int = 0, cache: str | None = None,
-                       source: str = "") -> None:
-    """ARE-Net's features of the stored states from row `start`, where throw updates read them
-    (frozen: computed once a state, not once a sample). With `cache` (a .npz file) the features
-    of all rows are read from it when it was written for the same ARE-Net weights, `source`
-    (the data) and row count, else computed and written there."""
-    if ARE_FEATURES not in algo.state_keys("throw"):
-        return
-    if cache is None or start != 0:
-        buffers.fill_features(algo.are_features, start)
-        return
-    store, path = buffers.store, Path(cache)
-    key = json.dumps({"are_net": _weights_digest(algo.policy.are_net), "source": source, "rows": store.size})
-    if path.is_file():
-        with np.load(path) as saved:
-            if str(saved["key"]) == key:
-                store.features = np.zeros((store.capacity, *saved["features"].shape[1:]), np.int16)
-                store.features[:store.size] = saved["features"]
-                return
-    buffers.fill_features(algo.are_features, start)
-    if store.features is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(tmp, key=np.array(key), features=store.features[:store.size])
-        tmp.rename(path)  # whole or absent
-
-
-def _weights_digest(module: torch.nn.Module) -> str:
-    import hashlib
-
-    digest = hashlib.sha256()
-    for name, t in sorted(module.state_dict().items()):
-        digest.update(name.encode())
-        digest.update(t.detach().cpu().contiguous().view(-1).view(torch.uint8).numpy().tobytes())
-    return digest.hexdigest()
-
-
 def _device_sample(buffer):
     """Route a TransitionBuffer's sample to its device (OnlineOfflineMixer passes none)."""
     original = buffer.sample
@@ -272,35 +236,6 @@ def _device_sample(buffer):
 
 
 # ----------------------------------------------------------------------------- the pipeline
-GNET_CONFIG_FIELDS = ("backbone", "grasp_resolution", "grasp_width", "grasp_use_color", "bin_wall_height",
-                      "encoder_resolution", "image_size", "rotations", "fusion_channels")
-
-
-def load_grasp_agent(path: str, policy, algo: DoubleDQN) -> None:
-    """G-Net's weights, its target network and its optimizer's state from the checkpoint of
-    another run (`CGTLTrainConfig.grasp_from`); its G-Net and grasp reward must be this policy's."""
-    from safetensors.torch import load_file
-
-    ckpt = Path(path)
-    if not (ckpt / "model.safetensors").is_file() or not (ckpt / "training_state.pt").is_file():
-        raise FileNotFoundError(f"grasp_from: expected a training checkpoint (model.safetensors and "
-                                f"training_state.pt) in {ckpt}")
-    theirs = json.loads((ckpt / "config.json").read_text())
-    ours = jsonable(policy.config)
-    differ = [k for k in GNET_CONFIG_FIELDS if theirs.get(k) != ours.get(k)]
-    if theirs.get("reward") != ours.get("reward"):
-        differ.append("reward")
-    if differ:
-        raise ValueError(f"grasp_from: {ckpt}'s G-Net differs from this policy's in {differ}")
-    weights = load_file(str(ckpt / "model.safetensors"))
-    policy.gnet.load_state_dict({k[len("gnet."):]: v for k, v in weights.items() if k.startswith("gnet.")})
-    state = load_training_state(ckpt)["algorithm"]
-    algo.target_gnet.load_state_dict({k[len("target_gnet."):]: v for k, v in state["targets"].items()
-                                      if k.startswith("target_gnet.")})
-    algo.optimizers["grasp"].load_state_dict(state["optimizers"]["grasp"])
-    algo.schedulers["grasp"].load_state_dict(state["schedulers"]["grasp"])
-
-
 def prepare_are_net(cfg: CGTLTrainConfig, policy, out: Path, processes: Processes | None = None) -> None:
     """Fill the policy's ARE-Net: from its checkpoint, or trained here on the offline data."""
     from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy

@@ -353,6 +353,42 @@ def test_throw_updates_read_the_are_features_stored_once_a_state():
     assert float((stored[0] - stored[1]).abs().max()) > 0  # each state its own
 
 
+@pytest.mark.parametrize("kind", ["cgtl", "cgtl_i"])
+def test_throw_updates_from_a_frozen_g_nets_stored_windows_equal_computing_them(kind):
+    """With G-Net not learning (a shared G-Net's offline phase), its outputs at each throw's
+    grasp pixel are cut once a transition (`fill_grasp_windows`): the throw loss and its
+    gradients are the computed ones. CGTL-I's own encoder learns: only Q_g is stored, and its
+    features lie on G-Net's grid (so that windows can be cut)."""
+    from cgtl_lr.learning.replay import GRASP_WINDOWS, AgentBuffers
+
+    policy = small_policy(kind, precision="fp32")
+    algo = DoubleDQN(policy, DoubleDQNConfig())
+    buffers = AgentBuffers(4, 224, 0, "cpu")
+    for seed in range(4):
+        obs = observation(seed)
+        buffers.store.add(obs["color"], obs["depth"], obs["target"], 0.05 * (seed + 1), obs["grasp_mask"])
+        buffers.throw.add(seed, ((0, 223, 100, 30)[seed], (5, 220, 110, 200)[seed], seed), 0.5, -1, True)
+    buffers.fill_features(algo.are_features)
+    buffers.throw.state_keys = algo.state_keys("throw")
+    rows = np.array([3, 0, 2, 1, 0])
+    losses, grads = [], []
+    for stored in (False, True):
+        if stored:
+            assert buffers.throw.fill_grasp_windows(algo.grasp_windows, chunk=3)
+            assert buffers.throw.grasp_windows["q_g"].shape == (4, 18, 120, 120)
+            assert ("g_u" in buffers.throw.grasp_windows) == (kind == "cgtl")
+        batch = buffers.throw.batch(rows)
+        assert (GRASP_WINDOWS in batch["complementary_info"]) == stored
+        policy.mtc.zero_grad()
+        loss, _ = algo.throw_loss(batch)
+        loss.backward()
+        losses.append(loss.detach())
+        grads.append(torch.cat([p.grad.flatten() for p in policy.mtc.parameters() if p.grad is not None]))
+    torch.testing.assert_close(losses[1], losses[0], rtol=1e-5, atol=1e-7)
+    torch.testing.assert_close(grads[1], grads[0], rtol=1e-4, atol=1e-6)
+    assert float(grads[0].abs().max()) > 0
+
+
 def test_a_buffer_that_does_not_bootstrap_leaves_next_states_out():
     from lerobot.rl.data_sources.data_mixer import OnlineOfflineMixer
 

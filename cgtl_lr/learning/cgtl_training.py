@@ -333,6 +333,9 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg, processes: Processes | None = N
     batches = MixedBatches(offline, None, cfg, learn_grasp_online=True, learn_grasp=not cfg.grasp_from)
     # With G-Net from `grasp_from` and no MTC-Net there is nothing to learn offline.
     offline_steps = 0 if cfg.grasp_from and policy.mtc is None else cfg.offline_steps
+    if cfg.grasp_from and policy.mtc is not None and progress["offline_steps"] < offline_steps:
+        # G-Net does not learn offline: its outputs at each throw's grasp, once a transition
+        offline.throw.fill_grasp_windows(algo.grasp_windows)
     bar = tqdm(total=offline_steps, initial=progress["offline_steps"], desc=f"{policy.name} offline",
                disable=not (cfg.progress and main), dynamic_ncols=True)
     policy.train()
@@ -349,6 +352,7 @@ def train_cgtl(cfg: CGTLTrainConfig, policy_cfg, processes: Processes | None = N
         if step % cfg.checkpoint_every == 0 or step == offline_steps:
             save_checkpoint(out, policy, algo, progress, [offline, online], online, processes)
     bar.close()
+    offline.throw.grasp_windows = None  # G-Net learns online
 
     # ---- online phase: act in the simulator, record, learn ------------------------------
     if cfg.online.attempts > progress["online_attempts"]:

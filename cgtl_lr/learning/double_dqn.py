@@ -39,7 +39,7 @@ from lerobot.rl.algorithms.configs import RLAlgorithmConfig, TrainingStats
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.learning.distributed import AgentLosses, Processes
-from cgtl_lr.learning.replay import ARE_FEATURES, OBJECT_K, q_at
+from cgtl_lr.learning.replay import ARE_FEATURES, GRASP_WINDOWS, OBJECT_K, q_at
 
 
 # States whose whole G-Net maps a throw step computes in one pass on a CPU: 8 at once took
@@ -238,13 +238,31 @@ class DoubleDQN(RLAlgorithm):
 
     # ---------------------------------------------------------------- the throw agent
     def throw_q(self, mtc, state: dict, pixels: torch.Tensor | None = None,
-                object_k: torch.Tensor | None = None) -> torch.Tensor:
+                object_k: torch.Tensor | None = None, windows: dict | None = None) -> torch.Tensor:
         """Q_t maps (B, K, H, W), or (B, K) at `pixels` (B, 2) = (u, v) (what a step needs, at a
         fraction of the maps' cost); G-Net (and ARE-Net) features are inputs, without gradient (frozen), and
         computed as at a decision: G-Net in eval mode, so that its batch norm neither uses nor
         updates statistics of the throw batch's whole maps (it learns from grasp patches; the
         running statistics mixed with whole maps cost the grasp agent its skill online).
-        `object_k` (B,): LTR's k of each throw's object, for MTC-Net's drag shortcut."""
+        `object_k` (B,): LTR's k of each throw's object, for MTC-Net's drag shortcut. `windows`:
+        G-Net's outputs at `pixels`, computed before (`grasp_windows`: G-Net is not learning)."""
+        p = self.policy
+        color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
+        q_g = g_u = g_p = None
+        with torch.no_grad():
+            if windows is None:
+                q_g, g_u, g_p = self.grasp_outputs(state)
+            k_u = None
+            if p.config.mtc_uses_are_features:  # stored with the replay (frozen), else computed
+                k_u = state[ARE_FEATURES] if ARE_FEATURES in state else p.are_net.image_features(color, depth)
+        if object_k is None and mtc.drag_head is not None:  # not known: the shortcut adds nothing
+            object_k = torch.full((len(color),), float("nan"), device=color.device)
+        return mtc(color=color, depth=depth, target_xy=target, mass=state[S.MASS],
+                   g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixels, object_k=object_k, windows=windows)
+
+    def grasp_outputs(self, state: dict) -> tuple:
+        """G-Net's (Q_g, G_u, G_p) of a batch of states, as MTC-Net reads them (no gradient,
+        G-Net in eval mode)."""
         p = self.policy
         color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
         with torch.no_grad(), evaluating(p.gnet):
@@ -252,19 +270,21 @@ class DoubleDQN(RLAlgorithm):
             chunk = CPU_GRASP_MAPS_PER_PASS if color.device.type == "cpu" else len(color)
             passes = [p.gnet(color[i:i + chunk], depth[i:i + chunk], target[i:i + chunk])
                       for i in range(0, len(color), chunk)]
-            q_g, g_u, g_p = (None if parts[0] is None else torch.cat(parts) for parts in zip(*passes))
-            k_u = None
-            if p.config.mtc_uses_are_features:  # stored with the replay (frozen), else computed
-                k_u = state[ARE_FEATURES] if ARE_FEATURES in state else p.are_net.image_features(color, depth)
-        if object_k is None and mtc.drag_head is not None:  # not known: the shortcut adds nothing
-            object_k = torch.full((len(color),), float("nan"), device=color.device)
-        return mtc(color=color, depth=depth, target_xy=target, mass=state[S.MASS],
-                   g_u=g_u, g_p=g_p, q_g=q_g, k_u=k_u, at=pixels, object_k=object_k)
+            return tuple(None if parts[0] is None else torch.cat(parts) for parts in zip(*passes))
+
+    def grasp_windows(self, state: dict, pixels: torch.Tensor) -> dict | None:
+        """G-Net's outputs cut to what MTC-Net's Q_t at `pixels` reads (`MTCNet.grasp_windows`),
+        for a G-Net that does not learn meanwhile; None where they cannot be cut."""
+        if self.policy.mtc is None:
+            return None
+        q_g, g_u, g_p = self.grasp_outputs(state)
+        return self.policy.mtc.grasp_windows(g_u, g_p, q_g, pixels)
 
     def throw_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
         a = batch["action"]
         object_k = (batch.get("complementary_info") or {}).get(OBJECT_K)
-        q_all = self.throw_q(self.policy.mtc, batch["state"], a[:, :2], object_k)  # (B, K) at the grasp pixels
+        windows = (batch.get("complementary_info") or {}).get(GRASP_WINDOWS)
+        q_all = self.throw_q(self.policy.mtc, batch["state"], a[:, :2], object_k, windows)  # (B, K) at the grasp pixels
         q_sa = q_all.gather(1, a[:, 2:3]).squeeze(1)
         with torch.no_grad():
             y = batch["reward"].clone()

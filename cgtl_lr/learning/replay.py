@@ -25,6 +25,9 @@ ARE_FEATURES = "are_features"
 STORE_FIELDS = ("color", "depth", "target", "mass", "mask")
 # complementary_info's key for LTR's k of each throw's object (`TransitionBuffer.object_k`)
 OBJECT_K = "object_k"
+# complementary_info's key for a frozen G-Net's outputs at each throw's grasp pixel, cut to what
+# MTC-Net reads there (`TransitionBuffer.grasp_windows`): computed once a transition, not once a sample
+GRASP_WINDOWS = "grasp_windows"
 
 
 def _store_chunks(store_dir: Path | None) -> list[tuple[Path, int]]:
@@ -114,6 +117,9 @@ class TransitionBuffer:
         # LTR's k of the grasped object at each throw [N s/m] (NaN: none), what MTC-Net's drag
         # shortcut reads; batches carry it in complementary_info["object_k"]
         self.object_k = np.full(capacity, np.nan, np.float32)
+        # name -> (size, ...) arrays of G-Net's outputs at each transition's pixel, while G-Net
+        # does not learn (`fill_grasp_windows`); None: a throw update computes them
+        self.grasp_windows: dict[str, np.ndarray] | None = None
         self.size = 0
         self.capacity = capacity
         self.rng = np.random.default_rng(seed)
@@ -160,8 +166,28 @@ class TransitionBuffer:
         info = {OBJECT_K: torch.from_numpy(self.object_k[rows]).to(device)}
         if self.counterfactual is not None:
             info["counterfactual_reward"] = torch.from_numpy(self.counterfactual[rows]).to(device)
+        if self.grasp_windows is not None:
+            info[GRASP_WINDOWS] = {k: torch.from_numpy(v[rows]).to(device) for k, v in self.grasp_windows.items()}
         batch["complementary_info"] = info
         return batch
+
+    def fill_grasp_windows(self, windows, chunk: int = 8) -> bool:
+        """Store `windows(state, pixels)` (a frozen G-Net's outputs cut to what MTC-Net reads at
+        `pixels`, a dict of tensors, or None) for every transition, `chunk` at a time; False
+        (and nothing stored) where they cannot be cut. Clear `grasp_windows` before G-Net learns."""
+        out: dict[str, np.ndarray] = {}
+        for start in range(0, self.size, chunk):
+            rows = np.arange(start, min(start + chunk, self.size))
+            state = self.store.tensors(self.state[rows], self.device, self.state_keys)
+            part = windows(state, torch.from_numpy(self.action[rows, :2]).to(self.device))
+            if part is None:
+                return False
+            for k, v in part.items():
+                if k not in out:
+                    out[k] = np.zeros((self.size, *v.shape[1:]), v.cpu().numpy().dtype)
+                out[k][rows] = v.cpu().numpy()
+        self.grasp_windows = out or None
+        return bool(out)
 
     def get_state(self) -> dict:
         return {"rng": self.rng.bit_generator.state}

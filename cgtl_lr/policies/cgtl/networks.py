@@ -212,8 +212,15 @@ class MTCNet(nn.Module):
         return head
 
     def own_features(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor | None]:
-        if self.position_encoder is None:  # the CPU encoder sees depth (scaled as G-Net's) and the target
-            return self.image_encoder(depth / 0.05, target_xy)[1], None
+        if self.position_encoder is None:
+            # The CPU encoder sees depth (scaled as G-Net's) at G-Net's resolution, and the
+            # target: G-Net's unrotated view, so its features lie on G-Net's grid (and a throw
+            # update reads windows of it: at 224 px its 4x larger grid needed whole maps, 4.4 s
+            # an update of 8 throws against 0.3 s)
+            r = self.cfg.grasp_resolution
+            x = depth if depth.shape[-1] == r else F.interpolate(depth, size=(r, r), mode="bilinear",
+                                                                 align_corners=False)
+            return self.image_encoder(x / 0.05, target_xy)[1], None
         return self.image_encoder(color, depth), self.position_encoder(target_xy)
 
     # The reach of one Q_t pixel, in cells of the fusion grid: the decoder reads +-2 cells of
@@ -242,28 +249,54 @@ class MTCNet(nn.Module):
         return torch.stack([x[i, :, r * scale:(r + width) * scale, c * scale:(c + width) * scale]
                             for i, (c, r) in enumerate(origin.tolist())])
 
+    def grasp_windows(self, g_u: Tensor, g_p: Tensor | None, q_g: Tensor | None, at: Tensor) -> dict | None:
+        """G-Net's outputs (whole maps) cut to the windows that Q_t at pixels `at` (B, 2) reads,
+        what `forward(windows=...)` takes in their place: a frozen G-Net's, computed once a
+        throw rather than once a sample. None where Q_t there needs the whole maps."""
+        grid = g_u.shape[-1]
+        if g_u.shape[-2] != grid or (self.cfg.mtc_uses_grasp_affordance and q_g.shape[-1] != 8 * grid):
+            return None
+        window = self.read_windows(at, grid, self.cfg.image_size, self.FUSION_REACH)
+        if window is None:
+            return None
+        width = 2 * self.FUSION_REACH + 1
+        out = {"window": window, "grid": torch.full((len(at),), grid, dtype=torch.long)}
+        if self.cfg.shared_encoders:  # CGTL-I computes its own features in every pass
+            out["g_u"] = self.crop(g_u, window, width)
+            if g_p is not None:
+                out["g_p"] = self.crop(g_p, window, width)
+        if self.cfg.mtc_uses_grasp_affordance:
+            out["q_g"] = self.crop(q_g, window, width, 8)
+        return out
+
     def forward(self, *, color: Tensor, depth: Tensor, target_xy: Tensor, mass: Tensor,
                 g_u: Tensor | None, g_p: Tensor | None, q_g: Tensor | None,
-                k_u: Tensor | None, at: Tensor | None = None, object_k: Tensor | None = None) -> Tensor:
+                k_u: Tensor | None, at: Tensor | None = None, object_k: Tensor | None = None,
+                windows: dict | None = None) -> Tensor:
         """Q_t maps (B, K, H, W), or (B, K) at grasp pixels `at` (B, 2) = (u, v): then computed
         on a window of the fusion grid around each pixel (the same values, a fraction of the
         cost: a decision reads one pixel, a training step one a throw). `object_k`: LTR's k of
         the grasped object [N s/m], (B,), or (B, H, W) per pixel for whole maps (the drag
-        shortcut needs it)."""
+        shortcut needs it). `windows`: G-Net's outputs already cut to the windows at `at`
+        (`grasp_windows`; then g_u, g_p and q_g are not read)."""
+        if windows is not None:
+            window, grid = windows["window"], int(windows["grid"][0])
+            g_u, g_p, q_g = windows.get("g_u"), windows.get("g_p"), windows.get("q_g")
         if not self.cfg.shared_encoders:
             g_u, g_p = self.own_features(color, depth, target_xy)
-        grid = g_u.shape[-1]
-        size = self.cfg.image_size
-        window = None
-        if at is not None and g_u.shape[-2] == grid and (
-                not self.cfg.mtc_uses_grasp_affordance or q_g.shape[-1] == 8 * grid):
-            window = self.read_windows(at, grid, size, self.FUSION_REACH)
+        if windows is None:
+            grid, window = g_u.shape[-1], None
+            if at is not None and g_u.shape[-2] == grid and (
+                    not self.cfg.mtc_uses_grasp_affordance or q_g.shape[-1] == 8 * grid):
+                window = self.read_windows(at, grid, size=self.cfg.image_size, reach=self.FUSION_REACH)
         width = grid if window is None else 2 * self.FUSION_REACH + 1
         parts = [g_u] if g_p is None else [g_u, g_p]
-        if window is not None:
+        if window is not None and (windows is None or not self.cfg.shared_encoders):
             parts = [self.crop(x, window, width) for x in parts]
         if self.cfg.mtc_uses_grasp_affordance:  # (8 x 8 cells of Q_g a fusion cell)
-            g_g = self.affordance_encoder(q_g if window is None else self.crop(q_g, window, width, 8))
+            if window is not None and windows is None:
+                q_g = self.crop(q_g, window, width, 8)
+            g_g = self.affordance_encoder(q_g)
             parts.append(F.adaptive_avg_pool2d(g_g, (width, width)) if window is None else g_g)
         if self.cfg.mtc_uses_are_features:
             parts.append(cell_grid(k_u, grid, window, width))
@@ -277,7 +310,7 @@ class MTCNet(nn.Module):
         if window is None:
             q_t = self.decoder(fused, at=at)
         else:  # the decoder on a narrower window (what its reach needs)
-            inner = self.read_windows(at, grid, size, self.DECODER_REACH)
+            inner = self.read_windows(at, grid, self.cfg.image_size, self.DECODER_REACH)
             fused = self.crop(fused, inner - window, 2 * self.DECODER_REACH + 1)
             q_t = self.decoder(fused, at=at, origin=inner, grid=grid)
         if self.mass_head is not None:

@@ -486,7 +486,8 @@ def test_save_and_load_round_trip(tmp_path):
     loaded = load_trained_policy(tmp_path / "ckpt")
     saved = json.loads((tmp_path / "ckpt" / "config.json").read_text())
     assert type(loaded) is type(policy) and saved["type"] == "cgtl"
-    assert saved["reward"] == {"grasp_reward": 1.0, "throw_weight": 0.5, "distance_scale": 0.1, "include_throw": True}
+    assert saved["reward"] == {"grasp_reward": 1.0, "throw_weight": 0.5, "distance_scale": 0.1, "include_throw": True,
+                               "hindsight_throw": False}
     assert loaded.config == policy.config and type(loaded.config.reward) is RewardConfig
     for (k, a), b in zip(policy.state_dict().items(), loaded.state_dict().values()):
         assert torch.equal(a, b), k

@@ -250,3 +250,72 @@ def test_a_recorded_throw_read_back_for_training_has_its_counterfactual_targets(
     for a in seen:
         r = counterfactual_rewards(a, a.throw_outcome.executed_speed + np.array([-0.1, 0.0, 0.1]), RewardConfig())
         assert r is not None and np.isfinite(r).all()
+
+
+def small_policy(method="cgtl", **overrides):
+    from cgtl_lr.policies.cgtl import METHOD_CONFIGS
+    from cgtl_lr.policies.cgtl.modeling_cgtl import POLICY_CLASSES
+
+    cfg = METHOD_CONFIGS[method](encoder_resolution=64, are_encoder_resolution=64, fusion_channels=32, **overrides)
+    return POLICY_CLASSES[method](cfg).eval()
+
+
+def test_a_recorded_throws_grasp_reward_is_what_the_methods_reference_would_have_earned():
+    """r_t in a recorded throw's r_g (`RewardConfig.hindsight_throw`): the recorder threw at
+    2.1 m/s and, drag-free, the object landed 5 cm long (measured r_t 0.37); the method's own
+    reference, the ideal projectile's 2.0 m/s, would have put it on the target (r_t 1), so
+    r_g = r_0 + w * 1. With hindsight_throw=false, and for a method without r_t in r_g, the
+    measured r_t stays."""
+    from cgtl_lr.datasets.rewards import RewardConfig
+    from cgtl_lr.learning.cgtl_training import method_throw
+    from cgtl_lr.learning.replay import AgentBuffers
+
+    attempt = hand_made_throw(2.1, 0.74945)
+    rng = np.random.default_rng(0)
+    attempt.color = rng.integers(0, 255, (224, 224, 3), dtype=np.uint8)
+    attempt.depth = np.zeros((224, 224), np.float32)
+    attempt.grasp_outcome.mask = np.zeros((224, 224), np.uint8)
+    attempt.throw_outcome.landing_error = 0.05017
+    measured = float(np.exp(-0.05017 / 0.05))
+    for hindsight, throw_weight, want in ((True, 1.0, 2.0), (True, 0.5, 1.5), (False, 1.0, 1.0 + measured)):
+        reward = RewardConfig(throw_weight=throw_weight, hindsight_throw=hindsight)
+        policy = small_policy("cgtl", reference="ipe", reward=reward)
+        throw = method_throw(policy, attempt)
+        assert np.isnan(throw.reference_reward) != hindsight
+        buffers = AgentBuffers(1, 224, 0, "cpu", throw_channels=policy.config.compensation_bins)
+        buffers.add_attempt(attempt, reward, compensation=throw.channel, counterfactual=throw.counterfactual,
+                            object_k=throw.object_k, throw_reward=throw.reference_reward)
+        assert float(buffers.grasp.reward[0]) == pytest.approx(want, abs=3e-3), (hindsight, throw_weight)
+        assert float(buffers.throw.reward[0]) == pytest.approx(measured, abs=1e-4)  # the throw agent's: measured
+    minus = small_policy("cgtl_minus", reference="ipe")  # r_g = r_0: nothing to look back on
+    minus.config.reward.hindsight_throw = True
+    assert np.isnan(method_throw(minus, attempt).reference_reward)
+
+
+def test_the_offline_replay_gives_recorded_throws_their_hindsight_grasp_reward(tiny_dataset):
+    """offline_buffers puts the hindsight r_t (the method's v_r, PE-AD with the throw's own
+    k-bar) into every recorded throw's r_g, and the measured one where no touch-down was seen."""
+    from cgtl_lr.datasets import schema as S
+    from cgtl_lr.datasets.loading import load_attempts
+    from cgtl_lr.datasets.rewards import RewardConfig, throw_performance
+    from cgtl_lr.learning.cgtl_training import FRAME_COLUMNS, CGTLTrainConfig, offline_buffers
+    from cgtl_lr.learning.counterfactual import counterfactual_rewards
+    from cgtl_lr.recorders.frames import frame_to_attempt
+
+    root, _ = tiny_dataset
+    loaded = load_attempts(root, FRAME_COLUMNS, videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
+    attempts = [a for a in (frame_to_attempt(loaded.frame(r)) for r in range(len(loaded))) if a.valid]
+    reward, looked_back = RewardConfig(hindsight_throw=True), 0
+    policy = small_policy("cgtl", reference="ipe", reward=reward)
+    buffers = offline_buffers(root, policy, CGTLTrainConfig(), "cpu")
+    assert len(buffers.grasp) == len(attempts)
+    for row, a in enumerate(attempts):
+        r_t = throw_performance(a.landing_error, reward) if a.thrown else 0.0
+        if a.thrown:
+            v_r = policy.throw_reference(a.throw_observation(), a.grasp, a.throw_geometry())[0]
+            alone = counterfactual_rewards(a, [v_r], reward)
+            if alone is not None:
+                r_t, looked_back = float(alone[0]), looked_back + 1
+        want = 1.0 + r_t if a.grasp_success else 0.0
+        assert float(buffers.grasp.reward[row]) == pytest.approx(want, abs=1e-5), row
+    assert looked_back > 0, "the tiny recording has no throw with a touch-down"

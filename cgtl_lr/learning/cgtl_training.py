@@ -142,23 +142,33 @@ class MethodThrow:
     channel: int = -1  # the Q_t channel of its commanded speed; -1 outside the bins
     counterfactual: np.ndarray | None = None  # the reward each channel would have earned
     object_k: float = float("nan")  # LTR's k of the thrown object (NaN without LTR)
+    reference_reward: float = float("nan")  # r_t the method's v_r would have earned (NaN: unknown)
 
 
 @torch.no_grad()
 def method_throw(policy, attempt: Attempt, counterfactual: bool = True) -> MethodThrow:
     """A throw in this method's actions: its Q_t channel (the commanded speed minus the
     method's own reference v_r for that throw; -1 outside the bins), with `counterfactual` the
-    reward each channel would have earned, and LTR's k of the object (one rule for recorded
-    and online attempts)."""
-    if not (attempt.thrown and policy.config.compensation):
+    reward each channel would have earned, LTR's k of the object, and the reward v_r alone
+    would have earned where r_g asks for it (`RewardConfig.hindsight_throw`; one rule for
+    recorded and online attempts)."""
+    c = policy.config
+    hindsight = c.reward.include_throw and c.reward.hindsight_throw and c.reference != "none"
+    if not (attempt.thrown and (c.compensation or hindsight)):
         return MethodThrow()
     v_r, k = policy.throw_reference(attempt.throw_observation(), attempt.grasp, attempt.throw_geometry())
-    channel = compensation_index(policy.config, attempt.throw.speed, v_r)
+    reference_reward = float("nan")
+    if hindsight:
+        alone = counterfactual_rewards(attempt, [v_r], c.reward)
+        reference_reward = float(alone[0]) if alone is not None else float("nan")
+    if not c.compensation:
+        return MethodThrow(object_k=k, reference_reward=reference_reward)
+    channel = compensation_index(c, attempt.throw.speed, v_r)
     if not counterfactual:
-        return MethodThrow(channel, None, k)
-    values = np.asarray(policy.config.compensation_values())
-    speeds = values if policy.config.reference == "none" else v_r + values
-    return MethodThrow(channel, counterfactual_rewards(attempt, speeds, policy.config.reward), k)
+        return MethodThrow(channel, None, k, reference_reward)
+    values = np.asarray(c.compensation_values())
+    speeds = values if c.reference == "none" else v_r + values
+    return MethodThrow(channel, counterfactual_rewards(attempt, speeds, c.reward), k, reference_reward)
 
 
 def method_compensation(policy, attempt: Attempt) -> int:
@@ -188,7 +198,7 @@ def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device, seed: int 
         attempt = frame_to_attempt(attempts.frame(r))
         throw = method_throw(policy, attempt, channels > 0)
         buffers.add_attempt(attempt, rewards, compensation=throw.channel, counterfactual=throw.counterfactual,
-                            object_k=throw.object_k)
+                            object_k=throw.object_k, throw_reward=throw.reference_reward)
     logger.info("offline replay: %d attempts, %d grasp and %d throw transitions (%.1f MB)",
                 n, len(buffers.grasp), len(buffers.throw), buffers.store.nbytes / 1e6)
     return buffers

@@ -9,6 +9,8 @@ the transitions that use it as state or next state, and return batches in lerobo
 
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 
 import numpy as np
@@ -227,11 +229,12 @@ class AgentBuffers:
 
     def add_attempt(self, attempt: Attempt, rewards: RewardConfig, *, compensation: int = -1,
                     learn_grasp: bool = True, counterfactual: np.ndarray | None = None,
-                    object_k: float = float("nan")) -> None:
+                    object_k: float = float("nan"), throw_reward: float = float("nan")) -> None:
         """One attempt as transitions with the method's rewards (Eqs. 14-15); `compensation`
         is the throw's Q_t channel (-1: the throw is not one of this method's actions),
         `counterfactual` the reward of every channel (a throw outside the channels still
-        teaches them all) and `object_k` LTR's k of the thrown object."""
+        teaches them all), `object_k` LTR's k of the thrown object and `throw_reward` the r_t
+        that goes into r_g (NaN: the measured one; `RewardConfig.hindsight_throw`)."""
         if not attempt.valid:
             self.last_grasp_row = None
             return
@@ -243,7 +246,8 @@ class AgentBuffers:
         r_t = throw_performance(a.landing_error, rewards) if a.thrown else 0.0
         u, v = a.grasp.pixel
         if learn_grasp:
-            self.grasp.add(i, (u, v, a.grasp.rotation), grasp_reward(a.grasp_success, r_t, rewards), -1, a.done)
+            r_g = grasp_reward(a.grasp_success, throw_reward if math.isfinite(throw_reward) else r_t, rewards)
+            self.grasp.add(i, (u, v, a.grasp.rotation), r_g, -1, a.done)
             if not a.done:
                 self.last_grasp_row = self.grasp.size - 1
         if a.thrown and (compensation >= 0 or counterfactual is not None):

@@ -104,8 +104,12 @@ def merge_shards(cfg: RecordConfig, root: Path, jobs: list[tuple[int, Path, list
 
     used = [s for _, s, _ in jobs]
     quiet_video_encoders()
+    # Each shard's data files are copied as they are (concatenate_data=False), not appended to
+    # one growing file: with the image columns (grasp masks, segmentations) an append re-reads
+    # and re-embeds every row already merged. The default recording's merge took 222 s that
+    # way and 41 s this way (README, "Measured figures"); the rows, and what loads, are the same.
     aggregate_datasets(repo_ids=[shard_repo_id(cfg, i) for i, _, _ in jobs],
-                       aggr_repo_id=cfg.dataset.repo_id, roots=used, aggr_root=root)
+                       aggr_repo_id=cfg.dataset.repo_id, roots=used, aggr_root=root, concatenate_data=False)
     order_stats_as_features(root)
     for extra in (S.OBJECTS_FILE, S.CELL_FILE):  # our metadata, which aggregation does not know
         if (used[0] / extra).exists():

@@ -54,6 +54,33 @@ def test_summary_means_and_sample_spreads_over_rounds():
     assert math.isnan(mean_std([math.nan])["mean"])
 
 
+def _thrown(target, landed, touchdown, rest, valid=True):
+    return Outcome(round=0, object="hex_nut", grasp_success=True, thrown=True,
+                   throw_success=landed == target, valid=valid, target_compartment=target,
+                   landing_compartment=landed, touchdown_compartment=touchdown, rest_compartment=rest)
+
+
+def test_the_simulators_truth_splits_the_throws_into_aim_bounce_and_detector():
+    outcomes = [
+        _thrown(2, 2, 2, 2),  # down in the target and rested there, seen there
+        _thrown(2, 2, 2, 6),  # bounced out to 6, but the detector saw it in 2 (a false hit)
+        _thrown(5, -1, 5, 5),  # rested in 5, the detector found nothing (a false miss)
+        _thrown(1, 0, 0, 0),  # aimed at the wrong compartment
+        _thrown(3, 3, 3, 3, valid=False),  # diverged: not counted
+        _o(0, False),
+    ]
+    truth = summarize(outcomes)["throw_truth"]
+    assert truth["throws"] == 4
+    assert truth["touchdown_in_target"]["count"] == 3
+    assert truth["rest_in_target"]["count"] == 2 and truth["rest_in_target"]["rate"] == 0.5
+    assert truth["bounced_out"]["count"] == 1
+    assert truth["detector_agrees"]["count"] == 2
+    lo, hi = truth["rest_in_target"]["ci95"]
+    assert lo < 0.5 < hi
+    # without the truth (a real robot's evaluation) there is no such block
+    assert "throw_truth" not in summarize(HAND_MADE)
+
+
 def test_splits_move_the_box_and_swap_objects(tmp_path):
     assert make_split("seen").scene.box_offset == (0.0, 0.0)
     assert make_split("new_position").scene.box_offset == (0.0, 0.10)
@@ -95,6 +122,10 @@ def test_heuristic_evaluation_writes_valid_metrics(tmp_path, split):
     assert len(lines) - 1 >= 6  # a header and one row an attempt (diverged ones too)
     assert (tmp_path / split / "per_object.png").stat().st_size > 1000
     assert metrics["split"] == split
+    if totals["throws"]:  # the simulator's truth beside the detector's verdict
+        truth = written["throw_truth"]
+        assert truth["throws"] == totals["throws"]
+        assert truth["bounced_out"]["count"] <= truth["touchdown_in_target"]["count"] <= truth["throws"]
 
 
 def test_same_seed_same_metrics(tmp_path):
@@ -214,7 +245,9 @@ def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
     assert set(summary["methods"]["g_ipe"]) == {"seen", "far_position"}  # the far study adds one
     rate = summary["methods"]["g_ipe"]["seen"]["gsr"]
     assert set(rate) == {"mean", "std", "ci95"} and rate["ci95"][0] <= rate["mean"] <= rate["ci95"][1]
-    assert [(r["a"], r["b"]) for r in summary["orderings"]] == [("g_ltr", "g_ipe")]  # the one pair evaluated
+    # the one pair evaluated, when both threw (2 attempts each: a method may grasp nothing)
+    both_threw = all(summary["methods"][m]["seen"]["throws"] > 0 for m in ("g_ipe", "g_ltr"))
+    assert [(r["a"], r["b"]) for r in summary["orderings"]] == ([("g_ltr", "g_ipe")] if both_threw else [])
     for method in ("g_ipe", "g_ltr"):
         for split in ("seen", "far_position"):
             written = json.loads((out / "methods" / method / f"eval_{split}" / "metrics.json").read_text())

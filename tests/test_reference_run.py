@@ -1,5 +1,11 @@
-"""Same seed, same data: today's code reproduces the seed-0 reference recorded before the
-attempt loop was restructured (tests/data/reference_seed0.json, from tests/reference_run.py)."""
+"""Same seed, same data: today's code reproduces the seed-0 reference (tests/data/reference_seed0.json,
+from tests/reference_run.py), first recorded before the attempt loop was restructured.
+
+Re-recorded on 2026-12-22 when the landing detector began following the object after its
+touch-down (`ThrowConfig.landing_follow`): against the old reference only the landing's fields
+(detected, pixel, position, landing error), the rewards computed from them, the evaluation's
+rates and the new attempts.csv columns and `throw_truth` changed; every other value matched
+within the tolerance below."""
 
 import json
 import math
@@ -10,11 +16,11 @@ import pytest
 from reference_run import reference
 
 REFERENCE = Path(__file__).parent / "data" / "reference_seed0.json"
-# The reference was recorded on an AVX-512 Xeon. On another CPU the simulator rounds floats
-# differently: on a 2-vCPU AMD EPYC (AVX2, 2026-12-21) every discrete value (outcomes, counts,
-# objects, compartments) was the same, and 8 floats of positions moved, by at most 0.09 mm
-# (a thrown object's rest position; a landing error by 0.03 mm). A changed scene, grasp or
-# throw moves them by centimetres.
+# The first reference was recorded on an AVX-512 Xeon, this one on a 2-vCPU AMD EPYC (AVX2).
+# The two CPUs round floats differently: on 2026-12-21 every discrete value (outcomes,
+# counts, objects, compartments) was the same, and 8 floats of positions moved, by at most
+# 0.09 mm (a thrown object's rest position; a landing error by 0.03 mm). A changed scene,
+# grasp or throw moves them by centimetres.
 FLOAT_ABS_TOL = 5e-4
 
 

@@ -5,6 +5,10 @@
     CR  = M_T / N_a   throws into the target compartment over all attempts
 
 An attempt whose physics diverged is not counted in any of them (a real cell would repeat it).
+The success of a throw is the paper's: the landing the box camera's image difference detects.
+In the simulator the truth is known beside it (`throw_truth`): where the object first came
+down and where it came to rest, so an evaluation says how much of TSR the aim loses, how much
+a bounce out of the right compartment, and how often the detector disagrees with the truth.
 A round with no throw has no TSR (NaN); means and spreads over rounds skip it. The spread is the
 sample standard deviation over rounds, as in the paper's tables (three rounds of 20 attempts).
 """
@@ -31,9 +35,18 @@ class Outcome:
     grasp_offset_from_com: float = math.nan  # m, horizontal TCP distance from the object's CoM
     speed: float = math.nan  # executed release speed [m/s]
     overspeed: bool = False  # the request exceeded what the UR3's joint speeds allow
+    target_compartment: int = -1
+    landing_compartment: int = -1  # where the detector saw it land (-1: no compartment)
+    # Simulator truth (TRUTH_UNKNOWN without it; -1: not over a compartment's inner area): the
+    # compartment under the object's centre of mass at its first contact, and where it rested.
+    touchdown_compartment: int = -2
+    rest_compartment: int = -2
 
     def as_row(self) -> dict:
         return asdict(self)
+
+
+TRUTH_UNKNOWN = -2
 
 
 def rates(outcomes: list[Outcome]) -> dict:
@@ -118,7 +131,32 @@ def summarize(outcomes: list[Outcome]) -> dict:
     summary["per_round"] = per_round
     summary["totals"] = totals
     summary["per_object"] = per_object(outcomes)
+    truth = throw_truth(outcomes)
+    if truth is not None:
+        summary["throw_truth"] = truth
     return summary
+
+
+def throw_truth(outcomes: list[Outcome]) -> dict | None:
+    """Where the throws went by the simulator's truth, pooled over rounds (None without it):
+    shares of the throws whose object first came down over the target compartment
+    (`touchdown_in_target`: the aim), rested in it (`rest_in_target`), came down over it but
+    rested elsewhere (`bounced_out`), and whose detected compartment is the one it rested in
+    (`detector_agrees`), each with its Wilson 95 % interval."""
+    thrown = [o for o in outcomes if o.valid and o.thrown and o.rest_compartment != TRUTH_UNKNOWN
+              and o.touchdown_compartment != TRUTH_UNKNOWN]
+    if not thrown:
+        return None
+    counts = {
+        "touchdown_in_target": sum(o.touchdown_compartment == o.target_compartment for o in thrown),
+        "rest_in_target": sum(o.rest_compartment == o.target_compartment for o in thrown),
+        "bounced_out": sum(o.touchdown_compartment == o.target_compartment != o.rest_compartment
+                           for o in thrown),
+        "detector_agrees": sum(o.landing_compartment == o.rest_compartment for o in thrown),
+    }
+    n = len(thrown)
+    return {"throws": n, **{k: {"rate": c / n, "count": c, "ci95": wilson_interval(c, n)}
+                            for k, c in counts.items()}}
 
 
 def per_object(outcomes: list[Outcome]) -> dict:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cgtl_lr.evaluation.metrics import Outcome, summarize
+from cgtl_lr.evaluation.metrics import TRUTH_UNKNOWN, Outcome, summarize
 from cgtl_lr.evaluation.splits import SPLITS, make_split
 from cgtl_lr.policies.factory import PolicyChoice
 from cgtl_lr.sim.config import SceneConfig
@@ -77,11 +77,18 @@ def round_seed(seed: int, round_index: int, refill: int) -> int:
     return int(np.random.SeedSequence([seed, round_index, refill]).generate_state(1)[0])
 
 
-def outcome_of(attempt, round_index: int) -> Outcome:
+def outcome_of(attempt, round_index: int, box=None) -> Outcome:
+    """The evaluated outcome of `attempt`; with the cell's `box` (a simulator's), also where the
+    thrown object first came down, by the truth (`Outcome.touchdown_compartment`)."""
     offset = math.nan
     if attempt.grasp_success and attempt.truth is not None:
         offset = float(np.linalg.norm(attempt.truth.com_offset[:2]))
     thrown = attempt.throw_outcome is not None
+    touchdown = rest = TRUTH_UNKNOWN
+    if thrown and attempt.truth is not None and box is not None:
+        com = np.asarray(attempt.truth.com_at_first_contact, float)
+        touchdown = box.compartment_of(com[:2]) if np.all(np.isfinite(com)) else -1
+        rest = int(attempt.truth.rest_compartment)
     return Outcome(
         round=round_index, object=attempt.truth.object_name if attempt.grasp_success and attempt.truth else "",
         grasp_success=attempt.grasp_success, thrown=thrown,
@@ -89,7 +96,10 @@ def outcome_of(attempt, round_index: int) -> Outcome:
         landing_error=attempt.throw_outcome.landing_error if thrown else math.nan,
         grasp_offset_from_com=offset,
         speed=attempt.throw_outcome.executed_speed if thrown else math.nan,
-        overspeed=attempt.throw_outcome.overspeed if thrown else False)
+        overspeed=attempt.throw_outcome.overspeed if thrown else False,
+        target_compartment=int(attempt.target_compartment),
+        landing_compartment=attempt.throw_outcome.landing_compartment if thrown else -1,
+        touchdown_compartment=touchdown, rest_compartment=rest)
 
 
 def split_of(cfg: EvalConfig):
@@ -115,7 +125,7 @@ def run_rounds(policy, cfg: EvalConfig, on_attempt=None) -> list[Outcome]:
             count = {"valid": 0, "invalid": 0}
 
             def score(attempt, r=r, count=count) -> bool:
-                outcome = outcome_of(attempt, r)
+                outcome = outcome_of(attempt, r, env.unwrapped.sim.cell.box)
                 outcomes.append(outcome)
                 count["valid" if attempt.valid else "invalid"] += 1
                 if count["invalid"] > settings.max_invalid:

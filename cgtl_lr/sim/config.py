@@ -40,11 +40,13 @@ class CameraConfig:
     landing_camera_height: float = 1.1  # perspective camera above the box floor [m]
     landing_fovy_deg: float = 30.0
     depth_noise_std: float = 0.0  # [m], Gaussian, per pixel
-    # The box camera's burst during a throw (depth frames, for the touch-down): frames per
-    # second, seconds from the end of the throw motion, pixels a side (0: landing_size; 160
-    # keeps the touch-down as close as 224 does at two thirds of the rendering).
+    # The box camera's burst during a throw (depth frames, for the touch-down and where the
+    # object goes after it): frames per second, seconds from the end of the throw motion (1.2:
+    # most objects have come to rest within it), pixels a side (0: landing_size; 160 keeps the
+    # touch-down as close as 224 does at two thirds of the rendering). Only the frames the
+    # detectors look at are rendered.
     burst_rate: float = 500.0
-    burst_duration: float = 0.6
+    burst_duration: float = 1.2
     burst_size: int = 160
 
 
@@ -98,6 +100,12 @@ class ThrowConfig:
     follow_through: float = 0.06  # m of braking along the line after the release
     max_speed: float = 4.0  # never command more than this [m/s]
     flight_timeout: float = 1.6  # s to wait for the object to land and settle
+    # The landing is the image difference's region where the box camera's burst last saw the
+    # object after its touch-down, none when the burst saw no touch-down (true); or the
+    # largest changed region (false: the paper's detector, which picks whatever the landing
+    # knocked when that is larger). On 315 throws of a trained CGTL (2026-12-22) the landing's
+    # compartment agreed with the simulator's truth in 92 % against 86 % (README, Evaluation).
+    landing_follow: bool = True
 
 
 @dataclass

@@ -86,26 +86,40 @@ class LandingDetection:
 
 
 def detect_landing(before: np.ndarray, after: np.ndarray, after_distance: np.ndarray,
-                   camera: PinholeCamera, threshold: int = 30, min_area: int = 15) -> LandingDetection:
+                   camera: PinholeCamera, threshold: int = 30, min_area: int = 15,
+                   near: np.ndarray | None = None, near_radius: float = 0.05,
+                   before_distance: np.ndarray | None = None, min_closer: float = 0.004) -> LandingDetection:
     """The landing pixel from the image difference of the box camera before and after a throw.
 
-    The largest connected changed region is the newly landed object; its centroid is the
-    landing pixel, deprojected with the median depth of the region's pixels (the object's top
-    surface), which gives the landing position in the robot frame.
+    The changed region that is the newly landed object gives the landing pixel (its centroid),
+    deprojected with the median depth of the region's pixels (the object's top surface), which
+    gives the landing position in the robot frame. Which region that is: without `near`, the
+    largest (the paper's detector); with `near`, where the burst last saw the thrown object
+    (`follow_to_rest`; world [m]), the region at that point or nearest it within `near_radius`
+    metres, and none when none is. Whatever the landing knocked or a ball that crept changes
+    the image too, and is often larger than the object that landed. With `before_distance`
+    (the depth image before the throw) a region also changes where the surface came
+    `min_closer` metres nearer the camera: a dark object on the dark floor changes its colour
+    too little to be seen otherwise.
     """
     diff = cv2.absdiff(np.asarray(before), np.asarray(after)).max(axis=2)
-    changed = (diff > threshold).astype(np.uint8)
+    changed = diff > threshold
+    if before_distance is not None:
+        changed |= (np.asarray(before_distance) - np.asarray(after_distance)) > min_closer
+    changed = changed.astype(np.uint8)
     changed = cv2.morphologyEx(changed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     # An object close to the floor's colour changes only along its outline: close the gaps
     # and fill the outline so the centroid is the object's, not its rim's.
     changed = cv2.morphologyEx(changed, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     contours, _ = cv2.findContours(changed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     nan2, nan3 = np.full(2, np.nan), np.full(3, np.nan)
+    if near is not None:
+        contours = _regions_near(contours, camera, np.asarray(near, float), near_radius, min_area)
     if not contours:
         return LandingDetection(False, nan2, nan3, 0, diff)
-    largest = max(contours, key=cv2.contourArea)
+    chosen = contours[0] if near is not None else max(contours, key=cv2.contourArea)
     region = np.zeros_like(changed)
-    cv2.drawContours(region, [largest], -1, 1, thickness=cv2.FILLED)
+    cv2.drawContours(region, [chosen], -1, 1, thickness=cv2.FILLED)
     area = int(region.sum())
     if area < min_area:
         return LandingDetection(False, nan2, nan3, area, diff)
@@ -113,6 +127,67 @@ def detect_landing(before: np.ndarray, after: np.ndarray, after_distance: np.nda
     u, v = float(us.mean()), float(vs.mean())
     distance = float(np.median(np.asarray(after_distance)[region.astype(bool)]))
     return LandingDetection(True, np.array([u, v]), camera.deproject(u, v, distance), area, diff)
+
+
+def _regions_near(contours, camera: PinholeCamera, point: np.ndarray, radius: float, min_area: int) -> list:
+    """The contours of at least `min_area` pixels within `radius` metres of world `point` in the
+    image (at the point's distance), nearest first (inside = distance 0)."""
+    if not np.all(np.isfinite(point)):
+        return []
+    u, v = camera.project(point)
+    px_per_m = camera.focal / max(float(camera.position[2] - point[2]), 1e-3)
+    scored = []
+    for c in contours:
+        if cv2.contourArea(c) < min_area:
+            continue
+        inside = cv2.pointPolygonTest(c, (float(u), float(v)), True)  # > 0 inside
+        gap = max(0.0, -inside) / px_per_m
+        if gap <= radius:
+            scored.append((gap, -cv2.contourArea(c), c))
+    return [c for *_, c in sorted(scored, key=lambda t: t[:2])]
+
+
+@dataclass
+class BurstTrack:
+    """Where a burst of box-camera frames last saw the thrown object after its touch-down."""
+
+    point: np.ndarray  # (3,) its last sighting [m]
+    frame: int  # the burst frame of that sighting
+    settled: bool  # it had stopped moving by then (else it was lost, or the burst ended)
+    frames: int  # frames looked at
+
+
+def follow_to_rest(frame: Callable[[int], np.ndarray], count: int, before_distance: np.ndarray,
+                   camera: PinholeCamera, start_frame: int, start: np.ndarray, *, every: int = 15,
+                   radius: float = 0.08, still: float = 0.004, still_checks: int = 2,
+                   patience: int = 2, area_ratio: float = 2.5) -> BurstTrack:
+    """Follow the thrown object from its touch-down (frame `start_frame`, at `start`) through
+    the rest of the burst: every `every` frames, the sighting (`sight_objects`) nearest the
+    last one within `radius` metres whose size is within `area_ratio` times the last one's
+    (an object it passes, or knocks, is another size). It stops once the sighting moved less
+    than `still` metres `still_checks` times in a row (at rest), or after `patience` frames in
+    a row without a sighting (out of view, or hidden), at the last sighting."""
+    before_distance = np.minimum(before_distance, frame(0))
+    point, last, area = np.asarray(start, float).copy(), start_frame, 0
+    moved_little = unseen = looked = 0
+    i = start_frame + every
+    while i < count:
+        found = sight_objects(before_distance, frame(i), camera)
+        looked += 1
+        near = [f for f in found if np.linalg.norm(f.point[:2] - point[:2]) < radius
+                and (area == 0 or 1 / area_ratio <= f.area / area <= area_ratio)]
+        if near:
+            seen = min(near, key=lambda f: np.linalg.norm(f.point[:2] - point[:2]))
+            moved_little = moved_little + 1 if np.linalg.norm(seen.point[:2] - point[:2]) < still else 0
+            point, last, area, unseen = seen.point.copy(), i, seen.area, 0
+            if moved_little >= still_checks:
+                return BurstTrack(point, last, True, looked)
+        else:
+            unseen += 1
+            if unseen >= patience:
+                break
+        i += every
+    return BurstTrack(point, last, False, looked)
 
 
 # ----------------------------------------------------------------------------- touch-down
@@ -137,6 +212,7 @@ class BurstSighting:
     point: np.ndarray  # (3,) the object's middle height: the centroid ray at the mid-range distance
     support: np.ndarray  # (3,) the background under it (the frame before the throw)
     top: float  # height of its highest visible point [m]
+    area: int = 0  # its pixels
 
 
 def sight_objects(before_distance: np.ndarray, distance: np.ndarray, camera: PinholeCamera,
@@ -163,7 +239,7 @@ def sight_objects(before_distance: np.ndarray, distance: np.ndarray, camera: Pin
         point = camera.deproject(u, v, 0.5 * (near + far))
         support = camera.deproject(u, v, float(np.median(before[vs, us])))
         top = float(camera.deproject(u, v, near)[2])
-        found.append(BurstSighting(point, support, top))
+        found.append(BurstSighting(point, support, top, int(area)))
     return found
 
 

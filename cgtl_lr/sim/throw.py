@@ -22,7 +22,7 @@ from cgtl_lr.sim.config import SceneConfig, ThrowConfig
 from cgtl_lr.sim.contacts import GripContacts
 from cgtl_lr.sim.dynamics import HOME_Q, CellDynamics
 from cgtl_lr.sim.perception import (LandingDetection, TouchdownDetection, detect_landing,
-                                    detect_touchdown, sight_objects)
+                                    detect_touchdown, follow_to_rest, sight_objects)
 from cgtl_lr.sim.sensing import BoxCameraBurst, CellViews, WristSensor
 from cgtl_lr.sim.stopwatch import Stopwatch
 
@@ -135,7 +135,6 @@ class ThrowPrimitive:
         back = planning.joint_move(plan.trajectory.q[-1], HOME_Q, dyn.dt, cfg.grasp.speed_scale)
         landing_truth = FlightWatch(dyn, self.contacts, held, t.flight_timeout, burst).follow(back)
         after_rgb, after_dist = self.views.landing_view()
-        detection = detect_landing(before_rgb, after_rgb, after_dist, self.views.landing_camera())
         # Where in the burst to start looking: a while before a drag-free throw would reach the
         # target (the burst starts when the throw motion ends, after the release).
         burst_start = (len(plan.trajectory) - open_at) * dyn.dt - cfg.gripper.command_latency
@@ -145,6 +144,18 @@ class ThrowPrimitive:
         resting = sight_objects(before_dist, after_dist, self.views.landing_camera())
         touchdown = detect_touchdown(burst.frame, len(burst), burst.frame_interval, before_burst,
                                      burst.camera(), first_frame=first_frame, resting=resting)
+        # The landing: the image difference's region where the burst last saw the object after
+        # its touch-down; none when the burst never saw it come down (it did not reach the box's
+        # view). landing_follow false: the largest changed region, the paper's detector.
+        near = None
+        if t.landing_follow:
+            near = np.full(3, np.nan)
+            if touchdown.detected:
+                near = follow_to_rest(burst.frame, len(burst), before_burst, burst.camera(),
+                                      int(round(touchdown.time / burst.frame_interval)),
+                                      touchdown.position).point
+        detection = detect_landing(before_rgb, after_rgb, after_dist, self.views.landing_camera(), near=near,
+                                   before_distance=before_dist if near is not None else None)
         if detection.detected:
             landed_compartment = cell.box.compartment_of(detection.position[:2])
             error = float(np.linalg.norm(detection.position[:2] - target[:2]))

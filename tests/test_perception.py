@@ -1,0 +1,81 @@
+"""The box camera's landing detector on hand-made images: which changed region is the landing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cgtl_lr.sim.perception import PinholeCamera, detect_landing, follow_to_rest
+
+CAMERA = PinholeCamera(position=np.array([0.0, 0.7, 0.8]), fovy_deg=30.0, width=224, height=224)
+FLOOR = 1.1  # distance from the camera to the box floor [m]
+
+
+def _square(image, u, v, half, value):
+    image[v - half:v + half, u - half:u + half] = value
+
+
+def _scene(landed_at, knocked_at):
+    """Before and after images of the box: a small object landed at pixel `landed_at`, a large
+    one beside it moved (it shows as a change twice its size)."""
+    before = np.full((224, 224, 3), 60, np.uint8)
+    _square(before, *knocked_at, 14, 230)
+    after = np.full((224, 224, 3), 60, np.uint8)
+    _square(after, knocked_at[0] + 12, knocked_at[1], 14, 230)
+    _square(after, *landed_at, 5, 200)
+    distance = np.full((224, 224), FLOOR, np.float32)
+    return before, after, distance
+
+
+def _world(u, v):
+    return CAMERA.deproject(u, v, FLOOR)
+
+
+def test_the_landing_is_the_region_where_the_object_was_last_seen_not_the_largest():
+    before, after, distance = _scene(landed_at=(60, 150), knocked_at=(150, 80))
+    largest = detect_landing(before, after, distance, CAMERA)  # the paper's detector
+    assert largest.detected and largest.pixel[0] > 130  # the knocked object
+    followed = detect_landing(before, after, distance, CAMERA, near=_world(62, 148))
+    assert followed.detected
+    assert np.allclose(followed.pixel, [59.5, 149.5], atol=1.0)
+    assert np.allclose(followed.position[:2], _world(59.5, 149.5)[:2], atol=1e-3)
+    # last seen out of every region's reach (it left the box): no landing, not the knocked one
+    gone = detect_landing(before, after, distance, CAMERA, near=_world(5, 5))
+    assert not gone.detected
+
+
+class _Burst:
+    """Depth frames of an object that slides from one pixel to another and stops, beside a
+    resting object that never moves."""
+
+    def __init__(self, path):
+        self.path = path  # frame index -> (u, v) of the moving object, None: out of view
+
+    def __call__(self, i):
+        frame = np.full((224, 224), FLOOR, np.float32)
+        _square(frame, 180, 180, 6, FLOOR - 0.03)  # an earlier throw's object
+        where = self.path(i)
+        if where is not None:
+            _square(frame, int(where[0]), int(where[1]), 4, FLOOR - 0.02)
+        return frame
+
+
+def test_the_burst_follows_the_object_to_where_it_rests():
+    def sliding(i):  # from (60, 100) at frame 0 to (100, 100) at frame 80, then still
+        return (60 + 40 * min(i, 80) / 80, 100)
+
+    before = np.full((224, 224), FLOOR, np.float32)
+    track = follow_to_rest(_Burst(sliding), 300, before, CAMERA, 0, _world(60, 100))
+    assert track.settled
+    assert np.linalg.norm(track.point[:2] - _world(100, 100)[:2]) < 0.005
+    assert track.frames < 20  # it stops looking once the object is still
+
+
+def test_an_object_that_leaves_the_view_is_followed_to_its_last_sighting():
+    def leaving(i):  # slides toward the left edge and out of view at frame 60
+        return (60 - i, 100) if i < 60 else None
+
+    before = np.full((224, 224), FLOOR, np.float32)
+    track = follow_to_rest(_Burst(leaving), 300, before, CAMERA, 0, _world(60, 100))
+    assert not track.settled
+    u, _ = CAMERA.project(track.point)
+    assert u < 20  # near the edge it left by, not at the resting object

@@ -103,8 +103,9 @@ class ThrowConfig:
     # The landing is the image difference's region where the box camera's burst last saw the
     # object after its touch-down, none when the burst saw no touch-down (true); or the
     # largest changed region (false: the paper's detector, which picks whatever the landing
-    # knocked when that is larger). On 315 throws of a trained CGTL (2026-12-22) the landing's
-    # compartment agreed with the simulator's truth in 92 % against 86 % (README, Evaluation).
+    # knocked when that is larger). On 321 throws of a trained CGTL (2026-12-22, 4 x 50 attempts
+    # on the seen and the unseen objects) the landing's compartment was the one the object
+    # rested in for 93.8 % of them, against 85.4 % (README, Evaluation).
     landing_follow: bool = True
 
 

@@ -1,6 +1,6 @@
 """Attempts per second of the simulated cell in one process, and where the time goes.
 
-    .venv/bin/python benchmarks/bench_sim.py [--attempts 60] [--objects 8] [--seed 0]
+    .venv/bin/python benchmarks/bench_sim.py [--attempts 60] [--objects 8] [--seed 0] [--paper-detector]
 
 An attempt is a heuristic grasp plus, when it holds something, a throw with landing
 detection, rendering included (heightmaps before/after the grasp, box images before/after
@@ -26,9 +26,15 @@ def main() -> None:
     parser.add_argument("--attempts", type=int, default=60)
     parser.add_argument("--objects", type=int, default=8)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--paper-detector", action="store_true",
+                        help="the landing as the largest changed region (scene.throw.landing_follow=false) "
+                             "and the burst of 0.6 s it had: what following the object costs")
     args = parser.parse_args()
 
-    sim = GraspThrowSimulator(SceneConfig(num_objects=args.objects))
+    scene = SceneConfig(num_objects=args.objects)
+    if args.paper_detector:
+        scene.throw.landing_follow, scene.camera.burst_duration = False, 0.6
+    sim = GraspThrowSimulator(scene)
     policy = HeuristicPolicy(seed=args.seed)
     reset_time, attempts, grasps, throws, hits, session = 0.0, 0, 0, 0, 0, 0
     attempt_time, missed_time, thrown_time = 0.0, 0.0, 0.0

@@ -96,6 +96,13 @@ def test_a_few_training_steps_lower_the_loss_and_checkpoint(tiny_dataset, tmp_pa
     metrics = evaluate_are_net(ckpt, tiny_dataset[0])
     assert metrics["k_mse"] == pytest.approx(result["test_k_mse"], rel=1e-5)
     assert set(metrics) >= {"ltr_median_landing_error", "ipe_median_landing_error", "per_object"}
+    # the same through cgtl-eval, which tells an ARE-Net checkpoint from a policy's
+    from cgtl_lr.scripts.evaluate import main
+
+    out = tmp_path / "are_eval.json"
+    assert main([f"--policy.path={ckpt}", "--dataset.repo_id=local/tiny",
+                 f"--dataset.root={tiny_dataset[0]}", "--all", f"--output={out}"]) == 0
+    assert set(json.loads(out.read_text())) >= {"k_mse", "per_object"}
 
 
 def test_ltr_gives_the_pead_release_speed(net):

@@ -121,14 +121,6 @@ def evaluate_are_net_checkpoint(argv: list[str]) -> int:
     print(f"  test MSE of k: {result['k_mse']:.2e} (N s/m)^2   (paper: 4.45e-03)")
     print(f"  median landing error: LTR {100 * result['ltr_median_landing_error']:.1f} cm, "
           f"ideal projectile {100 * result['ipe_median_landing_error']:.1f} cm")
-    truth = metrics.get("throw_truth")
-    if truth is not None:
-        share = {k: _pct(truth[k]["rate"]) for k in
-                 ("touchdown_in_target", "rest_in_target", "bounced_out", "detector_agrees")}
-        print(f"  by the simulator's truth ({truth['throws']} throws): came down over the target "
-              f"{share['touchdown_in_target']}, rested in it {share['rest_in_target']}, bounced out "
-              f"{share['bounced_out']}; the detected compartment is where it rested in "
-              f"{share['detector_agrees']}")
     print(f"  {'object':16s} {'throws':>6s} {'k label':>8s} {'k pred':>8s} {'LTR cm':>7s} {'IPE cm':>7s}")
     for name, row in result["per_object"].items():
         print(f"  {name:16s} {row['throws']:6d} {row['k_label']:8.3f} {row['k_predicted']:8.3f} "

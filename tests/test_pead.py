@@ -436,3 +436,22 @@ def test_lm_reasons():
         NoSolution.ASCENDING_BRANCH,
         NoSolution.OK,
     ]
+
+
+def test_held_release_is_pead_from_where_the_held_centre_leaves():
+    """An object held ahead of the tool point and released faster at a steeper angle: the
+    speed PE-AD gives for held_release's geometry, times f, lands it on the target, and no
+    lever (NaN, or longer than MAX_LEVER) leaves the geometry as it was."""
+    from cgtl_lr.physics import held_release
+    from cgtl_lr.physics.lever import MAX_LEVER
+
+    d, h, a, m, k = 0.62, -0.42, np.pi / 4, 0.05, 0.02
+    offset, velocity = np.array([0.04, 0.0, -0.01]), np.array([-0.03, 0.0, 0.12])
+    d2, h2, a2, f = held_release(d, h, a, offset, velocity)
+    assert d2 == pytest.approx(d - 0.04) and h2 == pytest.approx(h + 0.01)
+    assert a2 > a and f > 1.0
+    tool_speed = release_speed(d2, h2, m, k, a2) / f
+    assert landing_distance(f * tool_speed, a2, h2, m, k) == pytest.approx(d2, abs=1e-9)
+    assert landing_distance(tool_speed, a, h, m, k) < d - 0.02  # the tool point's own flight: short
+    assert held_release(d, h, a, np.full(3, np.nan), velocity) == (d, h, a, 1.0)
+    assert held_release(d, h, a, np.array([MAX_LEVER + 0.01, 0, 0]), velocity) == (d, h, a, 1.0)

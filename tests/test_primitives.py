@@ -220,3 +220,37 @@ def test_stopwatch_counts_a_stage_even_when_its_block_raises():
             1 / 0
     assert watch.totals["render"] >= 0.01
     assert watch.totals["physics"] == watch.totals["planning"] == 0.0
+
+
+def rod_held_off_centre(rod, offset_mm: int):
+    """The steel rod, alone in the bin, grasped `offset_mm` along its axis from its middle."""
+    sim = isolated(rod, seed=7)
+    xs, ys = object_pixels(sim)
+    axis = principal_angle(ys, xs)
+    shift = offset_mm / 1000 / sim.renderer.heightmap_geometry.resolution
+    pixel = np.round(np.array([xs.mean(), ys.mean()]) + shift * np.array([np.cos(axis), -np.sin(axis)])).astype(int)
+    grasp = sim.grasp(pixel, int(np.round(((axis + np.pi / 2) % np.pi) / (np.pi / 18))) % 18)
+    assert grasp.success, offset_mm
+    return sim, grasp
+
+
+@pytest.mark.parametrize("offset_mm", [-45, 45])
+def test_an_off_centre_grasp_is_weighed_and_its_release_predicted(seen_objects, offset_mm):
+    """The wrist's torque gives where the rod's centre is held (the heightmap alone cannot:
+    its mask merges touching neighbours), and the gripper's turn during the throw moves and
+    speeds up that centre as `release_lever` says (cgtl_lr/physics/lever.py)."""
+    sim, grasp = rod_held_off_centre(seen_objects["steel_rod"], offset_mm)
+    truth = -np.asarray(grasp.truth["grasp_offset_from_com"])  # the centre minus the TCP
+    assert np.linalg.norm(truth[:2]) > 0.03
+    assert np.linalg.norm(grasp.held_offset[:2] - truth[:2]) < 0.003, (grasp.held_offset, truth)
+    target = sim.compartment_target(6)
+    lever = sim.release_lever(target, grasp.held_offset)
+    throw = sim.throw(target, 1.35, 6)
+    az, s, e = throw.azimuth, throw.executed_speed, sim.throw_geometry(target)["elevation"]
+    frame = np.column_stack([[np.cos(az), np.sin(az), 0], [-np.sin(az), np.cos(az), 0], [0, 0, 1]])
+    released = frame.T @ throw.truth["release"]["velocity"]
+    tool = s * np.array([np.cos(e), 0.0, np.sin(e)])
+    predicted = tool + s * lever["lever_velocity"]
+    assert np.linalg.norm(released - tool) > 0.08  # the lever matters ...
+    assert np.linalg.norm(released - predicted) < 0.3 * np.linalg.norm(released - tool)  # ... and is predicted
+    assert abs(lever["lever_offset"][0]) > 0.02  # the centre leaves ahead of r or behind it

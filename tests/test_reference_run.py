@@ -5,7 +5,12 @@ Re-recorded on 2026-12-22 when the landing detector began following the object a
 touch-down (`ThrowConfig.landing_follow`): against the old reference only the landing's fields
 (detected, pixel, position, landing error), the rewards computed from them, the evaluation's
 rates and the new attempts.csv columns and `throw_truth` changed; every other value matched
-within the tolerance below."""
+within the tolerance below.
+
+Re-recorded on 2026-12-22 again when throws began keeping where the held object's centre left
+(`complementary_info.lever_offset` / `lever_velocity`) and their labels were computed from
+there (cgtl_lr/physics/lever.py): against the reference before, only those two new features
+and the labels range_error (3 values), lateral_error (3) and hindsight_speed (4) changed."""
 
 import json
 import math

@@ -298,12 +298,12 @@ def test_the_offline_replay_gives_recorded_throws_their_hindsight_grasp_reward(t
     from cgtl_lr.datasets import schema as S
     from cgtl_lr.datasets.loading import load_attempts
     from cgtl_lr.datasets.rewards import RewardConfig, throw_performance
-    from cgtl_lr.learning.cgtl_training import FRAME_COLUMNS, CGTLTrainConfig, offline_buffers
+    from cgtl_lr.learning.cgtl_training import CGTLTrainConfig, frame_columns, offline_buffers
     from cgtl_lr.learning.counterfactual import counterfactual_rewards
     from cgtl_lr.recorders.frames import frame_to_attempt
 
     root, _ = tiny_dataset
-    loaded = load_attempts(root, FRAME_COLUMNS, videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
+    loaded = load_attempts(root, frame_columns(root), videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
     attempts = [a for a in (frame_to_attempt(loaded.frame(r)) for r in range(len(loaded))) if a.valid]
     reward, looked_back = RewardConfig(hindsight_throw=True), 0
     policy = small_policy("cgtl", reference="ipe", reward=reward)
@@ -319,3 +319,33 @@ def test_the_offline_replay_gives_recorded_throws_their_hindsight_grasp_reward(t
         want = 1.0 + r_t if a.grasp_success else 0.0
         assert float(buffers.grasp.reward[row]) == pytest.approx(want, abs=1e-5), row
     assert looked_back > 0, "the tiny recording has no throw with a touch-down"
+
+
+def test_recorded_throws_carry_the_held_centres_release_and_the_reference_starts_there(tiny_dataset):
+    """Every recorded throw keeps where the held object's centre left (lever_offset and
+    lever_velocity, from the wrist's torque and the arm's kinematics); the methods' reference
+    is PE-AD from there (held_release), and from the tool point with throw_lever false."""
+    from cgtl_lr.datasets import schema as S
+    from cgtl_lr.datasets.loading import load_attempts
+    from cgtl_lr.learning.cgtl_training import LEVER_COLUMNS, frame_columns
+    from cgtl_lr.physics import held_release, release_speed
+    from cgtl_lr.recorders.frames import frame_to_attempt
+
+    root, _ = tiny_dataset
+    assert set(LEVER_COLUMNS) <= set(frame_columns(root))
+    loaded = load_attempts(root, frame_columns(root), videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
+    thrown = [a for a in (frame_to_attempt(loaded.frame(r)) for r in range(len(loaded))) if a.valid and a.thrown]
+    assert thrown
+    on, off = small_policy("cgtl", reference="ipe"), small_policy("cgtl", reference="ipe", throw_lever=False)
+    moved = 0
+    for a in thrown:
+        geo = a.throw_geometry()
+        assert np.isfinite(geo["lever_offset"]).all() and np.isfinite(geo["lever_velocity"]).all()
+        plain = release_speed(geo["distance"], geo["height"], 1.0, 0.0, geo["elevation"])
+        d, h, e, f = held_release(geo["distance"], geo["height"], geo["elevation"], geo["lever_offset"],
+                                  geo["lever_velocity"])
+        assert off.throw_reference(a.throw_observation(), a.grasp, geo)[0] == pytest.approx(plain)
+        assert on.throw_reference(a.throw_observation(), a.grasp, geo)[0] == pytest.approx(
+            release_speed(d, h, 1.0, 0.0, e) / f)
+        moved += abs(release_speed(d, h, 1.0, 0.0, e) / f - plain) > 1e-3
+    assert moved > 0

@@ -50,6 +50,13 @@ def _stack(values) -> np.ndarray:
     return np.asarray(values)
 
 
+def recorded_features(root: str | Path) -> set[str]:
+    """The feature keys a dataset was recorded with (meta/info.json)."""
+    import json
+
+    return set(json.loads((Path(root) / "meta" / "info.json").read_text())["features"])
+
+
 def read_columns(root: Path, keys: list[str]) -> dict[str, np.ndarray]:
     """Parquet columns of every frame, sorted by the global frame index."""
     import pandas as pd

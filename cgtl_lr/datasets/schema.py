@@ -57,6 +57,8 @@ GRASP_ANGLE = "complementary_info.grasp_angle"
 RANGE_ERROR = "complementary_info.range_error"
 LATERAL_ERROR = "complementary_info.lateral_error"
 HINDSIGHT_SPEED = "complementary_info.hindsight_speed"
+LEVER_OFFSET = "complementary_info.lever_offset"
+LEVER_VELOCITY = "complementary_info.lever_velocity"
 SIM_PREFIX = "sim."
 OBJECTS_FILE = Path("meta") / "cgtl_objects.json"
 CELL_FILE = Path("meta") / "cgtl_cell.json"  # camera models and box layout of the recording cell
@@ -75,6 +77,7 @@ class FeatureSpec:
     nan_when: str | None = None  # when the value may be NaN (documentation)
     nan_unless: str | None = None  # boolean feature that is false wherever the value is NaN
     depth: bool = False
+    optional: bool = False  # datasets recorded before it was added may lack it
 
     @property
     def nan_allowed(self) -> bool:
@@ -82,7 +85,7 @@ class FeatureSpec:
 
     @property
     def required(self) -> bool:
-        return self.source == "robot"
+        return self.source == "robot" and not self.optional
 
     @property
     def is_visual(self) -> bool:
@@ -145,6 +148,7 @@ def parse_spec(raw: dict, source: str = "spec") -> DatasetSpec:
                 unit=_as_tuple(f["unit"]), source=f["source"], description=f["description"],
                 names=_as_tuple(f.get("names")), nan_when=f.get("nan_when"),
                 nan_unless=f.get("nan_unless"), depth=bool(f.get("depth", False)),
+                optional=bool(f.get("optional", False)),
             )
         except KeyError as exc:
             raise ValueError(f"{source}: features.{key}: missing field {exc.args[0]!r}") from exc

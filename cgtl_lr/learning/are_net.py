@@ -27,9 +27,9 @@ import numpy as np
 import torch
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.datasets.loading import Attempts, load_attempts
+from cgtl_lr.datasets.loading import Attempts, load_attempts, recorded_features
 from cgtl_lr.learning.distributed import Processes
-from cgtl_lr.physics import NoSolution, landing_distance
+from cgtl_lr.physics import NoSolution, held_release, landing_distance
 from cgtl_lr.rollout.hindsight import PLAUSIBLE_K_MAX, ThrowLabels, throw_labels
 
 logger = logging.getLogger(__name__)
@@ -57,27 +57,38 @@ def label_point(attempts: Attempts) -> np.ndarray:
     return attempts.column(key).astype(float).reshape(-1, 3)
 
 
+def levers(attempts: Attempts) -> tuple[np.ndarray, np.ndarray]:
+    """(lever_offset, lever_velocity) (N, 3) of each throw: where the held object's centre
+    left (`cgtl_lr.physics.held_release`); NaN (the tool point's flight) in a dataset
+    recorded before they were."""
+    n = len(attempts)
+    return tuple(attempts.column(k).astype(float).reshape(-1, 3) if k in attempts.columns else np.full((n, 3), np.nan)
+                 for k in (S.LEVER_OFFSET, S.LEVER_VELOCITY))
+
+
 def throw_geometry(attempts: Attempts) -> ThrowGeometry:
-    """The distance is along the throw (release point toward the target), as the labels'."""
+    """The held object's centre's flight (its release speed, elevation, and the label point's
+    distance along the throw and height from where it left), as the labels'."""
     release = attempts.column(S.RELEASE_POSITION).astype(float).reshape(-1, 3)
     landing = label_point(attempts)
     to_target = attempts.column(S.TARGET).astype(float).reshape(-1, 3)[:, :2] - release[:, :2]
     along = to_target / np.linalg.norm(to_target, axis=1, keepdims=True)
-    return ThrowGeometry(
-        speed=attempts.column(S.EXECUTED_SPEED).astype(float).reshape(-1),
-        angle=attempts.column(S.RELEASE_ANGLE).astype(float).reshape(-1),
-        distance=np.sum((landing[:, :2] - release[:, :2]) * along, axis=1),
-        height=landing[:, 2] - release[:, 2],
-        mass=attempts.column(S.MASS).astype(float).reshape(-1))
+    distance, height, angle, factor = held_release(
+        np.sum((landing[:, :2] - release[:, :2]) * along, axis=1), landing[:, 2] - release[:, 2],
+        attempts.column(S.RELEASE_ANGLE).astype(float).reshape(-1), *levers(attempts))
+    return ThrowGeometry(speed=attempts.column(S.EXECUTED_SPEED).astype(float).reshape(-1) * factor, angle=angle,
+                         distance=distance, height=height, mass=attempts.column(S.MASS).astype(float).reshape(-1))
 
 
 def throw_labels_of(attempts: Attempts, max_k: float = PLAUSIBLE_K_MAX) -> ThrowLabels:
     """k-bar, signed errors and hindsight speed of every attempt (cgtl_lr.rollout.hindsight)."""
+    offset, velocity = levers(attempts)
     return throw_labels(attempts.column(S.EXECUTED_SPEED).astype(float).reshape(-1),
                         attempts.column(S.RELEASE_POSITION).astype(float).reshape(-1, 3),
                         attempts.column(S.RELEASE_ANGLE).astype(float).reshape(-1),
                         attempts.column(S.MASS).astype(float).reshape(-1), label_point(attempts),
-                        attempts.column(S.TARGET).astype(float).reshape(-1, 3), max_k)
+                        attempts.column(S.TARGET).astype(float).reshape(-1, 3), max_k,
+                        lever_offset=offset, lever_velocity=velocity)
 
 
 def k_labels(attempts: Attempts, max_k: float = PLAUSIBLE_K_MAX) -> tuple[np.ndarray, dict]:
@@ -108,7 +119,8 @@ def labelled_attempts(root: str | Path, with_images: bool = True,
                 & cols[S.VALID].astype(bool).reshape(-1))
 
     sim_cols = ["sim.object_id"] if _has_feature(root, "sim.object_id") else []
-    attempts = load_attempts(root, LABEL_COLUMNS + (TOUCHDOWN_COLUMNS if touchdowns else []) + sim_cols,
+    lever_cols = [k for k in (S.LEVER_OFFSET, S.LEVER_VELOCITY) if _has_feature(root, k)]  # (optional)
+    attempts = load_attempts(root, LABEL_COLUMNS + (TOUCHDOWN_COLUMNS if touchdowns else []) + lever_cols + sim_cols,
                              videos=[S.COLOR, S.DEPTH] if with_images else [],
                              images=[S.GRASP_MASK] if with_images else [], where=thrown_and_seen)
     k, counts = k_labels(attempts, max_k)
@@ -120,8 +132,7 @@ def labelled_attempts(root: str | Path, with_images: bool = True,
 
 
 def _has_feature(root, key: str) -> bool:
-    info = json.loads((Path(root) / "meta" / "info.json").read_text())
-    return key in info["features"]
+    return key in recorded_features(root)
 
 
 def split(n: int, test_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -57,6 +57,15 @@ FRAME_COLUMNS = [S.TARGET, S.MASS, S.ACTION, S.REFERENCE_SPEED, S.COMPENSATION_S
                  S.EXECUTED_SPEED, S.OVERSPEED, S.RELEASE_POSITION, S.RELEASE_DISTANCE, S.RELEASE_HEIGHT,
                  S.RELEASE_ANGLE, S.TOUCHDOWN_DETECTED, S.TOUCHDOWN_POSITION]
 
+LEVER_COLUMNS = [S.LEVER_OFFSET, S.LEVER_VELOCITY]  # (datasets recorded before 2026-12-22 lack them)
+
+
+def frame_columns(root) -> list[str]:
+    """FRAME_COLUMNS and those of LEVER_COLUMNS the dataset at `root` has."""
+    from cgtl_lr.datasets.loading import recorded_features
+
+    return FRAME_COLUMNS + [k for k in LEVER_COLUMNS if k in recorded_features(root)]
+
 
 # Nested configs whose defaults differ from their class's have their own class: draccus builds a
 # partly overridden nested config (`--online.scene.objects=unseen`) from its class's defaults,
@@ -187,7 +196,7 @@ def offline_buffers(root: Path, policy, cfg: CGTLTrainConfig, device, seed: int 
     sampling with `seed` (default: the run's)."""
     from cgtl_lr.datasets.loading import load_attempts
 
-    attempts = load_attempts(root, FRAME_COLUMNS, videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
+    attempts = load_attempts(root, frame_columns(root), videos=[S.COLOR, S.DEPTH], images=[S.GRASP_MASK])
     n = len(attempts)
     channels = throw_channels(policy, cfg)
     buffers = AgentBuffers(max(n, 1), attempts.images[S.COLOR].shape[1], cfg.seed if seed is None else seed,

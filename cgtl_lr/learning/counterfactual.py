@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from cgtl_lr.datasets.rewards import RewardConfig, throw_performance
-from cgtl_lr.physics import landing_distance
+from cgtl_lr.physics import held_release, landing_distance
 from cgtl_lr.rollout.attempt import Attempt
 from cgtl_lr.rollout.hindsight import throw_labels
 
@@ -35,14 +35,17 @@ def counterfactual_rewards(attempt: Attempt, speeds, rewards: RewardConfig) -> n
         return None
     t = attempt.throw_outcome
     labels = throw_labels(t.executed_speed, t.release_position, attempt.release_angle, attempt.mass,
-                          t.touchdown_position, attempt.target)
+                          t.touchdown_position, attempt.target, lever_offset=t.lever_offset,
+                          lever_velocity=t.lever_velocity)
     k = float(labels.k_effective)
     if not (math.isfinite(k) and math.isfinite(float(labels.lateral_error))):
         return None
     speeds = np.asarray(speeds, float)
     executed = np.minimum(speeds, t.executed_speed) if t.overspeed else speeds
-    x = landing_distance(np.maximum(executed, 1e-3), attempt.release_angle, t.release_height,
-                         max(attempt.mass, 1e-3), k)
-    d = np.hypot(np.asarray(x, float) - t.release_distance, float(labels.lateral_error))
+    # the held object's centre's flight (held_release; the tool point's where the lever is unknown)
+    distance, height, angle, factor = held_release(t.release_distance, t.release_height, attempt.release_angle,
+                                                   t.lever_offset, t.lever_velocity)
+    x = landing_distance(np.maximum(executed * factor, 1e-3), angle, height, max(attempt.mass, 1e-3), k)
+    d = np.hypot(np.asarray(x, float) - distance, float(labels.lateral_error))
     # (a speed too slow to reach the target's height lands nowhere: NaN, reward 0)
     return np.array([throw_performance(float(di), rewards) for di in np.atleast_1d(d)], np.float32)

@@ -11,6 +11,7 @@ from .pead import (
     release_speed_with_reason,
     trajectory,
 )
+from .lever import held_release
 
 __all__ = [
     "GRAVITY",
@@ -18,6 +19,7 @@ __all__ = [
     "drag_coefficient",
     "drag_coefficient_with_reason",
     "flight_time",
+    "held_release",
     "landing_distance",
     "release_speed",
     "release_speed_with_reason",

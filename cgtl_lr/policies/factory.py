@@ -24,6 +24,9 @@ class PolicyChoice:
     # A trained policy's arithmetic, overriding its checkpoint's: auto | fp32 | bf16
     # (cgtl_lr/utils/precision.py; auto = bfloat16 where the device has it natively)
     precision: str | None = None
+    # A trained policy's throw reference, overriding its checkpoint's: from the held object's
+    # centre (true) or from the tool point, the paper's (false); CGTLConfig.throw_lever
+    throw_lever: bool | None = None
     # The heuristic's grasp exploration, for recording data to learn grasps from (shares of
     # attempts; scripted.HeuristicPolicy): a random pixel of the object and a random rotation,
     # a random rotation at its usual pixel, and extra pixel jitter around the object's middle.
@@ -69,7 +72,8 @@ def make_policy(choice: PolicyChoice | None = None, *, seed: int | None = None,
     choice = choice or PolicyChoice()
     choice.validate()
     if choice.path:
-        return load_trained_policy(choice.path, device=choice.device, precision=choice.precision)
+        return load_trained_policy(choice.path, device=choice.device, precision=choice.precision,
+                                   throw_lever=choice.throw_lever)
     policy_type = choice.type
     if policy_type == "heuristic":
         return HeuristicPolicy(rotations=rotations, seed=seed, explore_random=choice.explore_random,
@@ -100,9 +104,11 @@ def load_throw_reference(choice: PolicyChoice):
     return LearnedThrowReference(are_net)
 
 
-def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | None = None) -> GraspThrowPolicy:
+def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | None = None,
+                        throw_lever: bool | None = None) -> GraspThrowPolicy:
     """A policy saved with `save_pretrained` (a directory holding config.json and weights);
-    `precision` (auto | fp32 | bf16) overrides the checkpoint's where its config has one."""
+    `precision` (auto | fp32 | bf16) and `throw_lever` override the checkpoint's where its
+    config has them."""
     path = Path(path)
     config_file = path / "config.json"
     if not config_file.is_file():
@@ -114,11 +120,14 @@ def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | 
                          f"policy types: {sorted(classes)}")
     cls = classes[policy_type]
     config = None
-    if precision is not None and hasattr(cls.config_class, "precision"):
+    overrides = {k: v for k, v in (("precision", precision), ("throw_lever", throw_lever))
+                 if v is not None and hasattr(cls.config_class, k)}
+    if overrides:
         from lerobot.configs.policies import PreTrainedConfig
 
         config = PreTrainedConfig.from_pretrained(str(path))
-        config.precision = precision
+        for key, value in overrides.items():
+            setattr(config, key, value)
     policy = cls.from_pretrained(str(path), config=config)
     policy.to(device)
     policy.eval()

@@ -85,6 +85,8 @@ def attempt_to_frame(a: Attempt, *, reward: RewardConfig, task: str, include_tru
         S.RANGE_ERROR: _f32(t.range_error if thrown else NAN),
         S.LATERAL_ERROR: _f32(t.lateral_error if thrown else NAN),
         S.HINDSIGHT_SPEED: _f32(t.hindsight_speed if thrown else NAN),
+        S.LEVER_OFFSET: _vec(t.lever_offset if thrown else None, 3),
+        S.LEVER_VELOCITY: _vec(t.lever_velocity if thrown else None, 3),
         "task": task,
     }
     if include_truth:
@@ -167,7 +169,8 @@ def frame_to_attempt(frame: dict) -> Attempt:
             touchdown_position=_array(frame, S.TOUCHDOWN_POSITION, 3),
             range_error=float(_scalar(frame, S.RANGE_ERROR)),
             lateral_error=float(_scalar(frame, S.LATERAL_ERROR)),
-            hindsight_speed=float(_scalar(frame, S.HINDSIGHT_SPEED)))
+            hindsight_speed=float(_scalar(frame, S.HINDSIGHT_SPEED)),
+            lever_offset=_array(frame, S.LEVER_OFFSET, 3), lever_velocity=_array(frame, S.LEVER_VELOCITY, 3))
     truth = None
     if "sim.object_id" in frame:
         truth = SimTruth(

@@ -83,6 +83,11 @@ class ThrowOutcome:
     range_error: float = math.nan  # m, signed along the throw (+ beyond the target)
     lateral_error: float = math.nan  # m, + left of the throw line
     hindsight_speed: float = math.nan  # m/s that would have reached the target
+    # where the held object's estimated centre left, from the robot's kinematics (throw frame:
+    # forward, left, up; `cgtl_lr.physics.held_release`): its offset from r [m] and its velocity
+    # per unit release speed less the throw line's direction; NaN when unknown
+    lever_offset: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    lever_velocity: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
 
 
 @dataclass
@@ -146,7 +151,8 @@ class Attempt:
         """The release-to-target geometry the throw was planned with (PE-AD's inputs)."""
         t = self.throw_outcome
         return {"distance": t.release_distance, "height": t.release_height,
-                "elevation": self.release_angle}
+                "elevation": self.release_angle, "lever_offset": t.lever_offset,
+                "lever_velocity": t.lever_velocity}
 
     def throw_observation(self) -> dict:
         """What the throw agent saw: the heightmaps before the grasp, the mass and the mask."""
@@ -187,11 +193,14 @@ def grasp_outcome(result) -> GraspOutcome:
                         np.asarray(result.position), float(result.rotation_angle))
 
 
-def throw_outcome(result, mass: float, release_angle: float) -> ThrowOutcome:
-    """The cell's measurements of a throw (`ThrowResult`), with the labels they give."""
+def throw_outcome(result, mass: float, release_angle: float, lever: dict | None = None) -> ThrowOutcome:
+    """The cell's measurements of a throw (`ThrowResult`), with the labels they give; `lever`
+    the held object's release the throw was planned with (`release_lever`)."""
+    lever = lever or {}
+    offset, velocity = (np.asarray(lever.get(k, NAN3), float) for k in ("lever_offset", "lever_velocity"))
     d, touchdown = result.landing, result.touchdown
     labels = throw_labels(result.executed_speed, result.release_position, release_angle, mass,
-                          touchdown.position, result.target)
+                          touchdown.position, result.target, lever_offset=offset, lever_velocity=velocity)
     return ThrowOutcome(
         executed_speed=float(result.executed_speed), overspeed=bool(result.overspeed),
         landing_detected=bool(d.detected), landing_pixel=np.asarray(d.pixel, float),
@@ -202,7 +211,8 @@ def throw_outcome(result, mass: float, release_angle: float) -> ThrowOutcome:
         azimuth=float(result.azimuth), wrench_trace=np.asarray(result.wrench_trace),
         touchdown_detected=bool(touchdown.detected), touchdown_position=np.asarray(touchdown.position, float),
         range_error=float(labels.range_error), lateral_error=float(labels.lateral_error),
-        hindsight_speed=float(labels.hindsight_speed))
+        hindsight_speed=float(labels.hindsight_speed),
+        lever_offset=offset, lever_velocity=velocity)
 
 
 def session_object_ids(sim) -> list[int]:
@@ -268,6 +278,7 @@ def run_attempt(env, policy, observation: dict, *, object_ids: list[int] | None 
         held = grasp.truth.get("held_object", -1)
         if held >= 0:
             throw_obs[SIM_CALIBRATED_K] = calibrated_k(sim.cell.objects[held], sim.config)
+        geometry = dict(geometry, **sim.release_lever(target, grasp.held_offset))
         throw_decision = policy.choose_throw(throw_obs, decision, geometry)
         throw_decision = ThrowDecision(float(throw_decision.speed), float(throw_decision.reference_speed),
                                        float(throw_decision.compensation_speed))
@@ -281,7 +292,7 @@ def run_attempt(env, policy, observation: dict, *, object_ids: list[int] | None 
         color=observation["color"], depth=np.asarray(observation["depth"])[..., 0], target=target,
         target_compartment=compartment, release_angle=float(geometry["elevation"]), grasp=decision,
         grasp_outcome=outcome, throw=throw_decision,
-        throw_outcome=throw_outcome(throw, outcome.mass, float(geometry["elevation"])) if throw else None,
+        throw_outcome=throw_outcome(throw, outcome.mass, float(geometry["elevation"]), geometry) if throw else None,
         valid=valid, done=bool(terminated or truncated or not valid),
         landing_before=throw.landing_before if throw is not None else None,
         landing_after=throw.landing_after if throw is not None else None,

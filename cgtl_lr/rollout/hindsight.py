@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cgtl_lr.physics import NoSolution, drag_coefficient_with_reason, landing_distance, release_speed
+from cgtl_lr.physics.lever import held_release, known_lever
 
 PLAUSIBLE_K_MAX = 0.25  # N s/m: 2.5x the paper's largest k; a larger k-bar is a bad touch-down
 
@@ -38,20 +39,30 @@ class ThrowLabels:
 
 
 def throw_labels(speed, release_position, angle, mass, touchdown, target,
-                 max_k: float = PLAUSIBLE_K_MAX) -> ThrowLabels:
+                 max_k: float = PLAUSIBLE_K_MAX, lever_offset=None, lever_velocity=None) -> ThrowLabels:
     """The labels of throws (arrays broadcast; positions (..., 3) in the robot frame).
 
     `speed` is the executed release speed, `angle` the release elevation [rad], `mass` the
     measured mass [kg], `touchdown` the detected touch-down point (NaN: none seen), `target`
-    the target landing point.
+    the target landing point. With `lever_offset` / `lever_velocity` (..., 3) (where the held
+    object's centre left, `cgtl_lr.physics.held_release`; NaN: unknown) the flight is the
+    centre's: from r + lever_offset, at the centre's speed and elevation; the hindsight speed
+    stays the tool's (what the arm is told).
     """
     speed, angle, mass = (np.asarray(x, float) for x in (speed, angle, mass))
     release, touchdown, target = (np.asarray(x, float) for x in (release_position, touchdown, target))
     to_target = target[..., :2] - release[..., :2]
-    target_distance = np.linalg.norm(to_target, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        along = to_target / target_distance[..., None]
+        along = to_target / np.linalg.norm(to_target, axis=-1)[..., None]
     left = np.stack([-along[..., 1], along[..., 0]], axis=-1)
+    factor = 1.0
+    if lever_offset is not None:
+        o, _, _ = known_lever(lever_offset, lever_velocity)
+        _, _, angle, factor = held_release(0.0, 0.0, angle, lever_offset, lever_velocity)
+        speed = speed * factor
+        release = release + np.concatenate([o[..., :1] * along + o[..., 1:2] * left, o[..., 2:]], axis=-1)
+        to_target = target[..., :2] - release[..., :2]
+    target_distance = np.sum(to_target * along, axis=-1)
     offset = touchdown[..., :2] - release[..., :2]
     distance = np.sum(offset * along, axis=-1)
     lateral = np.sum(offset * left, axis=-1)
@@ -67,6 +78,6 @@ def throw_labels(speed, release_position, angle, mass, touchdown, target,
         crossing = landing_distance(speed, angle, target_height, mass, np.where(np.isfinite(k_eff), k_eff, 0.0))
         range_error = np.where(np.isfinite(k_eff), np.asarray(crossing, float) - target_distance, np.nan)
         hindsight = release_speed(target_distance, target_height, np.maximum(mass, 1e-3),
-                                  np.where(np.isfinite(k_eff), k_eff, 0.0), angle)
+                                  np.where(np.isfinite(k_eff), k_eff, 0.0), angle) / factor
     hindsight = np.where(np.isfinite(k_eff), np.asarray(hindsight, float), np.nan)
     return ThrowLabels(k_bar, reason, k_eff, range_error, lateral, hindsight)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from cgtl_lr.sim import kinematics as kin
@@ -19,7 +20,7 @@ from cgtl_lr.sim.cameras import Heightmap
 from cgtl_lr.sim.config import SceneConfig
 from cgtl_lr.sim.contacts import GripContacts
 from cgtl_lr.sim.dynamics import HOME_Q, CellDynamics
-from cgtl_lr.sim.perception import grasp_mask, mass_from_wrench
+from cgtl_lr.sim.perception import grasp_mask, mass_from_wrench, payload_offset
 from cgtl_lr.sim.sensing import CellViews, WristSensor
 from cgtl_lr.sim.stopwatch import Stopwatch
 
@@ -43,6 +44,29 @@ class GraspResult:
     wrench: np.ndarray  # (6,) after the lift, arm at rest
     mass: float  # kg, paper Eq. 7
     truth: dict = field(default_factory=dict)
+    # (3,) [m] the held object's centre estimated from what the cell measured, minus the TCP:
+    # the grasp mask's centroid at half the object's height, with no offset along the closing
+    # axis (the fingers centre it there); NaN when nothing was grasped
+    held_offset: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+
+
+def held_offset(mask: np.ndarray, height: np.ndarray, geometry, tcp: np.ndarray, angle: float,
+                band: float) -> np.ndarray:
+    """Estimated centre of a grasped object minus the TCP [m] (3,), from the grasp mask (the
+    heightmap difference), the heightmap before the grasp and the executed grasp (TCP position,
+    closing angle): the centroid of the mask's pixels between the fingers (within `band` [m]
+    across the closing axis: the open fingers' span), at half the object's height, moved onto
+    the line between the fingers (they centre what they close on). Zeros for an empty mask."""
+    rows, cols = np.nonzero(mask)
+    closing = np.array([np.cos(angle), np.sin(angle)])
+    xy = geometry.pixel_to_world(cols, rows) - tcp[:2]
+    between = np.abs(xy @ closing) <= band / 2  # a neighbour beside the fingers is not held
+    if not between.any():
+        return np.zeros(3)
+    offset = np.array([*xy[between].mean(axis=0), 0.5 * float(height[rows[between], cols[between]].max())
+                       - float(tcp[2])])
+    offset[:2] -= (offset[:2] @ closing) * closing
+    return offset
 
 
 class GraspPrimitive:
@@ -50,6 +74,7 @@ class GraspPrimitive:
                  contacts: GripContacts, config: SceneConfig, stopwatch: Stopwatch):
         self.dynamics, self.wrist, self.views, self.contacts = dynamics, wrist, views, contacts
         self.config, self.stopwatch = config, stopwatch
+        self._sensor = mujoco.mj_name2id(dynamics.model, mujoco.mjtObj.mjOBJ_SITE, "ft_site")
 
     def __call__(self, pixel, rotation_index) -> GraspResult:
         """Top-down grasp at heightmap pixel `pixel` = (u, v), fingers closing at rotation
@@ -108,8 +133,15 @@ class GraspPrimitive:
             dyn.command_gripper(1.0, immediate=True)  # nothing held: open again
             if pinched >= 0:
                 dyn.set_sleep(pinched, allowed=True)
+        offset = np.full(3, np.nan)
+        if success:  # the centre's height from the mask, its horizontal offset from the wrench
+            offset = held_offset(mask, before.height, geometry, np.array([*xy, tcp_z]), angle,
+                                 cfg.gripper.open_width)
+            weighed = payload_offset(tare, loaded, self.dynamics.data.site_xmat[self._sensor].reshape(3, 3))
+            if np.isfinite(weighed).all():
+                offset[:2] = weighed
         return GraspResult(success, (u, v), r, angle, np.array([*xy, tcp_z]), width, before,
-                           after, mask, tare, loaded, mass, truth)
+                           after, mask, tare, loaded, mass, truth, offset)
 
     def _approach(self, xy, z: float, angle: float) -> tuple[np.ndarray, float]:
         """Joint configuration above the grasp, on the home branch, with the shorter wrist

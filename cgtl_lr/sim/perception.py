@@ -22,6 +22,20 @@ def mass_from_wrench(tare: np.ndarray, loaded: np.ndarray, g: float = GRAVITY) -
     return float((loaded[2] - tare[2]) / g)
 
 
+def payload_offset(tare: np.ndarray, loaded: np.ndarray, sensor_rotation: np.ndarray,
+                   min_force: float = 0.02) -> np.ndarray:
+    """Horizontal offset [m] (2,) of a held payload's centre of mass from the wrist sensor's
+    axis, world frame, from the static load with the tool pointing down: the weight F along
+    the sensor's z and the torque tau = r x F give r_x = -tau_y / F_z, r_y = tau_x / F_z in
+    the sensor frame (`sensor_rotation`, 3 x 3, turns it into the world's). NaN below
+    `min_force` newtons (nothing held, or too light to tell)."""
+    load = np.asarray(loaded, float) - np.asarray(tare, float)
+    if load[2] < min_force:
+        return np.full(2, np.nan)
+    r = np.array([-load[4] / load[2], load[3] / load[2], 0.0])
+    return (np.asarray(sensor_rotation, float) @ r)[:2]
+
+
 def grasp_mask(height_before: np.ndarray, height_after: np.ndarray, grasp_pixel,
                threshold: float = 0.002, min_area: int = 12, max_distance: float = 20.0) -> np.ndarray:
     """The grasped object's pixels: where the heightmap dropped by more than `threshold`

@@ -215,7 +215,7 @@ def throw_path(q_p0, p0, direction, length: float, tool_offset, step: float = 0.
 def plan_throw(q_p0, p0, azimuth: float, speed: float, *, elevation: float,
                release_distance: float, acceleration_fraction: float, follow_through: float,
                max_speed: float, dt: float, tool_offset,
-               release_lead_time: float = 0.0) -> ThrowPlan:
+               release_lead_time: float = 0.0, path=None) -> ThrowPlan:
     """The paper's throw: constant Cartesian acceleration from rest at p0, constant speed to
     the release point r at distance c_d along the throw line, then braking over
     `follow_through` metres (Eqs. 1-3; the line rises at `elevation` toward azimuth alpha).
@@ -228,7 +228,8 @@ def plan_throw(q_p0, p0, azimuth: float, speed: float, *, elevation: float,
                   np.sin(elevation)])
     s_acc = acceleration_fraction * release_distance
     length = release_distance + follow_through
-    s, q_path, dq_path = throw_path(q_p0, p0, u, length, tool_offset)
+    # (`path`: throw_path's (s, q, dq) for these arguments, computed already)
+    s, q_path, dq_path = path if path is not None else throw_path(q_p0, p0, u, length, tool_offset)
     # Speed profile shape (s-dot / v) along the path: sqrt ramp, cruise, braking.
     shape = np.where(s < s_acc, np.sqrt(np.clip(s / s_acc, 0, 1)),
                      np.where(s <= release_distance, 1.0,

@@ -129,6 +129,11 @@ class GraspThrowSimulator:
         """p0, azimuth, release point, and distance / height from it to `target` (Eqs. 1-3)."""
         return throw_geometry(self.config.throw, target)
 
+    def release_lever(self, target, offset) -> dict:
+        """Where a point held at `offset` from the tool point leaves a throw toward `target`
+        planned from the arm's pose now (`ThrowPrimitive.release_lever`)."""
+        return self._throw.release_lever(target, offset)
+
     def throw(self, target, speed, target_compartment: int = -1) -> ThrowResult:
         """Throw the held object toward `target` at release speed ||v|| = `speed` [m/s]."""
         result = self._throw(target, speed, target_compartment)

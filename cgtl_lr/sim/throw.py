@@ -80,6 +80,7 @@ class ThrowPrimitive:
                  contacts: GripContacts, config: SceneConfig, stopwatch: Stopwatch):
         self.dynamics, self.wrist, self.views, self.contacts = dynamics, wrist, views, contacts
         self.config, self.stopwatch = config, stopwatch
+        self._planned = None  # (key, q_p0, path) of the last throw planned (_p0_and_path)
 
     def __call__(self, target, speed, target_compartment: int = -1) -> ThrowResult:
         """Throw the held object toward `target` at release speed ||v|| = `speed` [m/s]."""
@@ -89,7 +90,7 @@ class ThrowPrimitive:
         target = np.asarray(target, float)
         geo = throw_geometry(t, target)
         with self.stopwatch("planning"):
-            q_p0 = self._p0_configuration(geo)
+            q_p0, path = self._p0_and_path(geo)
         dyn.run(planning.joint_move(dyn.arm_q_target, q_p0, dyn.dt, cfg.grasp.speed_scale))
         dyn.hold(q_p0, P0_HOLD_TIME)
         before_rgb, before_dist = self.views.landing_view()
@@ -105,7 +106,7 @@ class ThrowPrimitive:
                 q_p0, geo["p0"], geo["azimuth"], speed, elevation=geo["elevation"],
                 release_distance=t.release_distance, acceleration_fraction=t.acceleration_fraction,
                 follow_through=t.follow_through, max_speed=t.max_speed, dt=dyn.dt,
-                tool_offset=cell.tcp_offset, release_lead_time=cfg.gripper.command_latency,
+                tool_offset=cell.tcp_offset, release_lead_time=cfg.gripper.command_latency, path=path,
             )
         trace: list[np.ndarray] = []
         release_state: dict = {}
@@ -184,6 +185,47 @@ class ThrowPrimitive:
             landing=detection, touchdown=touchdown, landing_before=before_rgb, landing_after=after_rgb,
             success=success, landing_error=error, wrench_trace=trace_arr[idx], truth=truth,
         )
+
+    def release_lever(self, target, offset) -> dict:
+        """Where a point held at `offset` (3,) [m] from the tool point (world frame, now) leaves
+        a throw toward `target` planned from the arm's pose now: `lever_offset`, its offset from
+        the release point r, and `lever_velocity`, its velocity per unit release speed less the
+        throw line's direction u, both in the throw frame (forward along the azimuth, left,
+        up). So it leaves from r + lever_offset with velocity ||v|| (u + lever_velocity): the
+        gripper turns on its way (the wrist's flick, `planning.throw_path`), and the turn moves
+        and speeds up an off-centre grasp's object. NaN where the throw cannot be planned.
+        The robot's own kinematics: a real cell's planner gives the same."""
+        cell, t = self.dynamics.cell, self.config.throw
+        geo = throw_geometry(t, np.asarray(target, float))
+        offset = np.asarray(offset, float)
+        if not np.isfinite(offset).all():
+            return {"lever_offset": np.full(3, np.nan), "lever_velocity": np.full(3, np.nan)}
+        try:
+            q_p0, (s, q_path, dq_path) = self._p0_and_path(geo)
+        except (planning.PlanningError, np.linalg.LinAlgError):
+            return {"lever_offset": np.full(3, np.nan), "lever_velocity": np.full(3, np.nan)}
+        az = geo["azimuth"]
+        hold = kin.tool_pose(self.dynamics.arm_q_target, cell.tcp_offset)[:3, :3]
+        k = min(int(np.searchsorted(s, t.release_distance)), len(s) - 1)  # the release (as plan_throw's)
+        pose, jac = kin.pose_and_jacobian(q_path[k], cell.tcp_offset)
+        spin = (jac @ dq_path[k])[3:]  # rad/s per m/s of tool speed
+        frame = np.column_stack([[np.cos(az), np.sin(az), 0.0], [-np.sin(az), np.cos(az), 0.0], [0.0, 0.0, 1.0]])
+        at_release = pose[:3, :3] @ hold.T @ offset  # the body-fixed offset, turned with the gripper
+        return {"lever_offset": frame.T @ at_release, "lever_velocity": frame.T @ np.cross(spin, at_release)}
+
+    def _p0_and_path(self, geo: dict):
+        """p0's joint configuration and the throw line's joint path from it (planning.throw_path)
+        for a throw planned from the arm's configuration now; the last one is kept, so that
+        the throw that follows a `release_lever` does not plan it again."""
+        t, cell = self.config.throw, self.dynamics.cell
+        key = (tuple(np.round(geo["release"], 9)), tuple(np.round(self.dynamics.arm_q_target, 12)))
+        if self._planned is None or self._planned[0] != key:
+            q_p0 = self._p0_configuration(geo)
+            elev, az = geo["elevation"], geo["azimuth"]
+            u = np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
+            path = planning.throw_path(q_p0, geo["p0"], u, t.release_distance + t.follow_through, cell.tcp_offset)
+            self._planned = (key, q_p0, path)
+        return self._planned[1], self._planned[2]
 
     def _p0_configuration(self, geo: dict) -> np.ndarray:
         """Joint configuration at p0: finger closing axis across the throw, the tool cocked

@@ -241,6 +241,26 @@ features:
     nan_when: no throw happened
     nan_unless: complementary_info.thrown  # NaN allowed only where this is false
     description: Target height relative to r (the y of Eqs. 5-6; negative below).
+  complementary_info.lever_offset:
+    dtype: float32
+    shape: [3]
+    unit: [m, m, m]
+    source: robot
+    optional: true  # datasets recorded before 2026-12-22 lack it (their throws: from the tool point)
+    nan_when: no throw happened
+    nan_unless: complementary_info.thrown  # NaN allowed only where this is false
+    names: [forward, left, up]
+    description: Where the held object's centre left, relative to r, in the throw frame (its offset from the TCP weighed by the wrist's torque, turned as the gripper turns; cgtl_lr/physics/lever.py).
+  complementary_info.lever_velocity:
+    dtype: float32
+    shape: [3]
+    unit: ["1", "1", "1"]
+    source: robot
+    optional: true  # datasets recorded before 2026-12-22 lack it
+    nan_when: no throw happened
+    nan_unless: complementary_info.thrown  # NaN allowed only where this is false
+    names: [forward, left, up]
+    description: The held object's centre's release velocity per unit release speed, less the throw line's direction (the gripper's turn at the release times the lever), throw frame.
   complementary_info.release_angle:
     dtype: float32
     shape: [1]

@@ -69,6 +69,11 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # the mass alone does not tell a sponge (11 g) from a paper ball (14 g), whose LTR throws
     # ask for -0.10 and 0 m/s (README, throw reference). With a mass and the LTR reference only.
     mtc_drag_shortcut: bool = True
+    # The reference speed is the one that carries the held object's centre, not the tool point,
+    # to the target (ours): an off-centre grasp leaves from elsewhere, faster or slower, as the
+    # gripper turns during the throw (the robot's kinematics and the grasp mask's centroid;
+    # cgtl_lr/physics/lever.py). False: the paper's, PE-AD from the tool point.
+    throw_lever: bool = True
     mtc_uses_grasp_affordance: bool = True  # Q_g into MTC-Net
     mtc_uses_are_features: bool = True  # ARE-Net's image features k_u into MTC-Net
     shared_encoders: bool = True  # MTC-Net reuses G-Net's (frozen) encoders; False: CGTL-I

@@ -10,7 +10,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.physics import release_speed
+from cgtl_lr.physics import held_release, release_speed
 from cgtl_lr.policies.base import GraspDecision, ThrowDecision
 from cgtl_lr.policies.cgtl import configuration_cgtl as C
 from cgtl_lr.policies.cgtl.failure_memory import FailureMemory
@@ -256,18 +256,22 @@ class CGTLPolicy(PreTrainedPolicy):
     def throw_reference(self, observation: dict, grasp: GraspDecision, geometry: dict) -> tuple[float, float]:
         """(v_r, k): the reference speed (`reference_speed`) and LTR's k of the grasped object
         [N s/m] (NaN for the other references)."""
-        d, h, a = geometry["distance"], geometry["height"], geometry["elevation"]
         if self.config.reference == "none":
             return 0.0, float("nan")
+        d, h, a, f = geometry["distance"], geometry["height"], geometry["elevation"], 1.0
         ideal = float(release_speed(d, h, 1.0, 0.0, a))
+        if self.config.throw_lever and "lever_offset" in geometry:  # the held object's own release
+            lever = held_release(d, h, a, geometry["lever_offset"], geometry["lever_velocity"])
+            if np.isfinite(held := float(release_speed(*lever[:2], 1.0, 0.0, lever[2])) / lever[3]):
+                (d, h, a, f), ideal = lever, held
         if self.config.reference == "ipe":
             return ideal, float("nan")
         mass = float(np.asarray(observation.get("mass", [0.0])).reshape(-1)[0])
         out = self._observe(observation, grasp=False)
         with self.autocast():
-            ref = self.ltr.reference(observation, mass, grasp.pixel, geometry, observation.get("grasp_mask"),
-                                     features=out["k_u"])
-        return (ref.speed if np.isfinite(ref.speed) else ideal), float(ref.k)
+            ref = self.ltr.reference(observation, mass, grasp.pixel, {"distance": d, "height": h, "elevation": a},
+                                     observation.get("grasp_mask"), features=out["k_u"])
+        return (ref.speed / f if np.isfinite(ref.speed) else ideal), float(ref.k)
 
     @torch.inference_mode()
     def choose_throw(self, observation: dict, grasp: GraspDecision, geometry: dict) -> ThrowDecision:

@@ -77,6 +77,8 @@ def main() -> None:
     parser.add_argument("--cgtl", default="outputs/train/cgtl/checkpoints/last")
     parser.add_argument("--sweep", type=int, default=27, help="speeds of the oracle sweep")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-lever", action="store_true",
+                        help="every reference from the tool point (the paper's), not the held object's centre")
     args = parser.parse_args()
     if args.grasps < 1:
         parser.error(f"--grasps: expected an integer >= 1, got {args.grasps}")
@@ -84,7 +86,8 @@ def main() -> None:
 
     torch.set_num_threads(1)
     ltr, cgtl = load(args)
-    cfg = ThrowBenchConfig(grasps=args.grasps, objects=args.objects, sweep=args.sweep, seed=args.seed)
+    cfg = ThrowBenchConfig(grasps=args.grasps, objects=args.objects, sweep=args.sweep, seed=args.seed,
+                           lever=not args.no_lever)
     start = time.perf_counter()
 
     def progress(n, record):

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cgtl_lr.physics import release_speed
+from cgtl_lr.physics import held_release, release_speed
 from cgtl_lr.policies.scripted import HeuristicPolicy
 from cgtl_lr.rollout.hindsight import throw_labels
 from cgtl_lr.sim.calibration import calibrated_k
@@ -41,6 +41,9 @@ class ThrowBenchConfig:
     sweep: int = 27  # speeds of the oracle sweep (0.05x apart over 0.6-1.9x)
     seed: int = 0
     max_attempts_per_session: int = 12
+    # every reference from where the held object's centre leaves (cgtl_lr/physics/lever.py);
+    # False: from the tool point, as the paper's
+    lever: bool = True
 
 
 @dataclass
@@ -106,17 +109,23 @@ def _throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl) -> GraspRe
     compartment = int(rng.integers(sim.cell.box.num_compartments))
     target = sim.compartment_target(compartment)
     geo = sim.throw_geometry(target)
-    d, h, a = geo["distance"], geo["height"], geo["elevation"]
+    tool_angle = geo["elevation"]
+    d, h, a, f = geo["distance"], geo["height"], tool_angle, 1.0
+    if cfg.lever:
+        geo = dict(geo, **sim.release_lever(target, grasp.held_offset))
+        d, h, a, f = held_release(d, h, a, geo["lever_offset"], geo["lever_velocity"])
     mass = float(grasp.mass)
     held = grasp.truth.get("held_object", -1)
-    ideal = float(release_speed(d, h, 1.0, 0.0, a))
+    ideal = float(release_speed(d, h, 1.0, 0.0, a)) / f
     speeds = {"ideal": ideal,
-              "true_k": float(release_speed(d, h, max(mass, 1e-3), calibrated_k(sim.cell.objects[held], sim.config), a))}
+              "true_k": float(release_speed(d, h, max(mass, 1e-3), calibrated_k(sim.cell.objects[held], sim.config),
+                                            a)) / f}
     observation = {"color": before.color, "depth": before.height[..., None].astype(np.float32),
                    "target": target.astype(np.float32), "mass": np.array([mass], np.float32),
                    "grasp_mask": grasp.object_mask}
     if ltr is not None:
-        speeds["ltr"] = float(ltr.reference(observation, mass, choice.pixel, geo, mask=grasp.object_mask).speed)
+        speeds["ltr"] = float(ltr.reference(observation, mass, choice.pixel, {"distance": d, "height": h, "elevation": a},
+                                            mask=grasp.object_mask).speed) / f
     if cgtl is not None:
         cgtl.reset(cfg.seed)
         speeds["ltr_mtc"] = float(cgtl.choose_throw(observation, choice, geo).speed)
@@ -130,7 +139,7 @@ def _throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl) -> GraspRe
         if not math.isfinite(speed):
             return False
         result = sim.throw(target, speed, compartment)
-        _measure_touchdown(sim, result, mass, a, record)
+        _measure_touchdown(sim, result, mass, tool_angle, record)
         return int(result.truth.get("rest_compartment", -1)) == compartment
 
     for name, speed in speeds.items():

@@ -45,8 +45,8 @@ class GraspResult:
     mass: float  # kg, paper Eq. 7
     truth: dict = field(default_factory=dict)
     # (3,) [m] the held object's centre estimated from what the cell measured, minus the TCP:
-    # the grasp mask's centroid at half the object's height, with no offset along the closing
-    # axis (the fingers centre it there); NaN when nothing was grasped
+    # horizontally from the wrist's static torque after the lift (perception.payload_offset),
+    # its height from the grasp mask (held_offset); NaN when nothing was grasped
     held_offset: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
 
 
@@ -55,8 +55,10 @@ def held_offset(mask: np.ndarray, height: np.ndarray, geometry, tcp: np.ndarray,
     """Estimated centre of a grasped object minus the TCP [m] (3,), from the grasp mask (the
     heightmap difference), the heightmap before the grasp and the executed grasp (TCP position,
     closing angle): the centroid of the mask's pixels between the fingers (within `band` [m]
-    across the closing axis: the open fingers' span), at half the object's height, moved onto
-    the line between the fingers (they centre what they close on). Zeros for an empty mask."""
+    of the TCP along the closing axis: the open fingers' span), at half the object's height,
+    moved onto the line between the fingers (they centre what they close on). Zeros for an
+    empty mask. The grasp uses its height; the wrench gives the horizontal offset better
+    (the mask merges a touching neighbour that dropped too)."""
     rows, cols = np.nonzero(mask)
     closing = np.array([np.cos(angle), np.sin(angle)])
     xy = geometry.pixel_to_world(cols, rows) - tcp[:2]

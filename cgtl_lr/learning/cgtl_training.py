@@ -35,6 +35,7 @@ import torch
 from lerobot.configs.policies import PreTrainedConfig
 
 from cgtl_lr.datasets import schema as S
+from cgtl_lr.datasets.loading import recorded_features
 from cgtl_lr.learning.are_net import AreNetTrainConfig, DatasetRef, train_are_net
 from cgtl_lr.learning.checkpoints import load_training_state, online_store_dir, save_checkpoint, set_rng_state
 from cgtl_lr.learning.double_dqn import DoubleDQN, DoubleDQNConfig
@@ -56,14 +57,11 @@ FRAME_COLUMNS = [S.TARGET, S.MASS, S.ACTION, S.REFERENCE_SPEED, S.COMPENSATION_S
                  S.GRASP_SUCCESS, S.THROWN, S.THROW_SUCCESS, S.LANDING_ERROR, S.VALID, S.DONE,
                  S.EXECUTED_SPEED, S.OVERSPEED, S.RELEASE_POSITION, S.RELEASE_DISTANCE, S.RELEASE_HEIGHT,
                  S.RELEASE_ANGLE, S.TOUCHDOWN_DETECTED, S.TOUCHDOWN_POSITION]
-
 LEVER_COLUMNS = [S.LEVER_OFFSET, S.LEVER_VELOCITY]  # (datasets recorded before 2026-12-22 lack them)
 
 
 def frame_columns(root) -> list[str]:
     """FRAME_COLUMNS and those of LEVER_COLUMNS the dataset at `root` has."""
-    from cgtl_lr.datasets.loading import recorded_features
-
     return FRAME_COLUMNS + [k for k in LEVER_COLUMNS if k in recorded_features(root)]
 
 

@@ -14,6 +14,10 @@ Prints labelled figures (and writes `decision_ms`, `train_samples_per_s` and the
 Inputs are random heightmaps: the cost of the networks does not depend on what they show.
 Torch runs on the threads `cgtl_lr.utils.threads` gives one process (all cores), in the
 policy's precision (`--precision`, default auto: bfloat16 where the CPU has AMX-BF16).
+It first prints the host's speed (`host_gflops`: a float32 1024 x 1024 matmul on one thread
+and on all): the same nominal 2-vCPU machine ran the same code's decision in 68 ms one
+session and 155-230 ms the next (2026-12-22), so figures from different sessions compare
+only beside it.
 """
 
 from __future__ import annotations
@@ -65,6 +69,22 @@ def timed(fn, repeats: int) -> float:
             torch.cuda.synchronize()
         times.append(time.perf_counter() - start)
     return float(np.median(times))
+
+
+def host_gflops(seconds: float = 0.5) -> dict:
+    """The host's float32 matmul speed [GFLOPS] on one torch thread and on all of them."""
+    threads, out = torch.get_num_threads(), {}
+    a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
+    for name, n in (("one_thread", 1), ("all_threads", threads)):
+        torch.set_num_threads(n)
+        a @ b
+        count, start = 0, time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            a @ b
+            count += 1
+        out[name] = 2 * 1024 ** 3 * count / (time.perf_counter() - start) / 1e9
+    torch.set_num_threads(threads)
+    return out
 
 
 def bench_decision(policy, repeats: int, rng) -> dict:
@@ -190,6 +210,9 @@ def main() -> int:
           f"on {args.device} ({torch.get_num_threads()} CPU threads), computing in "
           f"{str(compute_dtype(args.precision, args.device)).removeprefix('torch.')} (precision {args.precision})")
 
+    host = host_gflops()
+    print(f"host: {host['one_thread']:.1f} GFLOPS on one thread, {host['all_threads']:.1f} on "
+          f"{torch.get_num_threads()} (float32 matmul)")
     d = bench_decision(policy, args.repeats, rng)
     print(f"decision (median of {args.repeats}): {1000 * d['total']:.1f} ms "
           f"(target < {TARGET_DECISION_MS:.0f} ms)")
@@ -215,7 +238,7 @@ def main() -> int:
             "precision": args.precision, "dtype": str(compute_dtype(args.precision, args.device)),
             "decision_ms": 1000 * d["total"], "parts_ms": {k: 1000 * v for k, v in d.items() if k != "total"},
             "train_samples_per_s": t["samples_per_s"], "update_s": t["update_s"],
-            "replay_gb_per_10000": gb * 10_000 / args.replay_attempts}, indent=1))
+            "replay_gb_per_10000": gb * 10_000 / args.replay_attempts, "host_gflops": host}, indent=1))
     ok = True
     if 1000 * d["total"] >= TARGET_DECISION_MS:
         print(f"MISSED: decision {1000 * d['total']:.1f} ms >= {TARGET_DECISION_MS:.0f} ms")

@@ -21,8 +21,11 @@ venv: $(STAMP)
 run: $(STAMP)
 	$(VENV)/bin/cgtl-demo
 
+# One pytest-xdist worker a core, each with its share of torch's threads (tests/conftest.py):
+# on the 2-vCPU machine 18 min 27 s against 26 min 4 s one test at a time (2026-12-22).
+# One test at a time: .venv/bin/python -m pytest [PATH]
 test: $(STAMP)
-	$(VENV)/bin/python -m pytest
+	$(VENV)/bin/python -m pytest -n auto --dist worksteal
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bench_sim.py

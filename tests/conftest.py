@@ -5,10 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import os
+
 import cgtl_lr  # noqa: F401  (chooses the GL backend and registers the Gymnasium env)
 from cgtl_lr.sim.config import SceneConfig
 from cgtl_lr.sim.objects import load_object_set
 from cgtl_lr.sim.simulator import GraspThrowSimulator
+from cgtl_lr.utils.threads import configure_torch_threads
+
+# Under pytest-xdist (`make test` runs two workers) every worker, and every command a test
+# starts, gets its share of the cores: two workers of two torch threads each would thrash.
+if os.environ.get("PYTEST_XDIST_WORKER_COUNT"):
+    os.environ.setdefault("CGTL_TORCH_THREADS",
+                          str(max(1, (os.cpu_count() or 1) // int(os.environ["PYTEST_XDIST_WORKER_COUNT"]))))
+    configure_torch_threads()
 
 
 @pytest.fixture(scope="session")

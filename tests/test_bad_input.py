@@ -155,6 +155,36 @@ def test_a_missing_object_directory_names_the_eval_flag(tmp_path):
         load_object_set("/nonexistent")  # the scene's own field keeps its name
 
 
+# --- 5. --help on every command ------------------------------------------------------------------
+
+def console_scripts() -> list[str]:
+    import tomllib
+
+    return sorted(tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]["scripts"])
+
+
+@pytest.mark.parametrize("command", console_scripts())
+def test_every_command_prints_its_help(command):
+    # argparse reads help texts as %-formats: a field comment with "93.8 %" once made --help a traceback
+    out = run_cli(command, "--help", timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert command in out.stdout and ("usage" in out.stdout or "--" in out.stdout), out.stdout[:500]
+
+
+def test_help_keeps_a_literal_percent_of_a_field_comment(capsys):
+    import dataclasses
+
+    @dataclasses.dataclass
+    class Share:
+        rate: float = 0.5  # a share of the attempts (50 % by default)
+
+    with pytest.raises(SystemExit) as stop:
+        parse_flags(Share, ["--help"])
+    assert stop.value.code == 0
+    assert "(50 % by default)" in capsys.readouterr().out
+
+
 # --- 15. the cell's README says what each body, site and camera is -----------------------------
 
 def test_model_readmes_cite_public_sources_and_name_every_body_and_site():

@@ -15,6 +15,7 @@ The commands print it after their name and exit with status 2, as argparse does.
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import difflib
 import enum
@@ -27,6 +28,8 @@ from typing import Any, Sequence, TypeVar
 
 import draccus
 import yaml
+from draccus.argparsing import ArgumentParser
+from draccus.help_formatter import SimpleHelpFormatter
 from draccus.utils import DecodingError, DraccusException
 
 T = TypeVar("T")
@@ -38,6 +41,18 @@ class FlagError(ValueError):
     """A command-line flag or config-file field with a value the command cannot use."""
 
 
+class HelpFormatter(SimpleHelpFormatter):
+    """draccus's help layout for help texts taken from our field comments as written: argparse
+    reads a help text as a %-format ("93.8 % of them" failed `--help` with a traceback), so a
+    literal % is escaped before argparse adds its "(default: ...)"."""
+
+    def add_argument(self, action: argparse.Action) -> None:
+        if action.help and "%" in action.help:
+            action = copy.copy(action)
+            action.help = action.help.replace("%", "%%")
+        super().add_argument(action)
+
+
 def parse_flags(config_class: type[T], argv: Sequence[str] | None = None) -> T:
     """`draccus.parse(config_class, args=argv)`, raising `FlagError` for any bad flag or value.
 
@@ -46,7 +61,8 @@ def parse_flags(config_class: type[T], argv: Sequence[str] | None = None) -> T:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        return draccus.parse(config_class=config_class, args=argv, exit_on_error=False)
+        parser = ArgumentParser(config_class=config_class, formatter_class=HelpFormatter, exit_on_error=False)
+        return parser.parse_args(argv)
     except DecodingError as exc:
         raise FlagError(_decoding_message(config_class, argv, exc)) from None
     except argparse.ArgumentError as exc:

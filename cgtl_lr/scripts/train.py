@@ -105,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     from cgtl_lr.policies.cgtl import METHOD_CONFIGS
 
     known = ["are_net", *METHOD_CONFIGS]
+    if kind is None and ("--help" in argv or "-h" in argv):  # the flags depend on the type
+        print(__doc__.strip() + "\n\nEach type's flags: cgtl-train --policy.type=TYPE --help")
+        return 0
     if kind not in known:
         print(f"cgtl-train: policy.type: expected one of {known} (in the --config file or as "
               f"--policy.type=...), got {kind!r}", file=sys.stderr)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cgtl_lr.sim.perception import PinholeCamera, detect_landing, follow_to_rest
+from cgtl_lr.sim.perception import PinholeCamera, detect_landing, detect_touchdown, follow_to_rest
 
 CAMERA = PinholeCamera(position=np.array([0.0, 0.7, 0.8]), fovy_deg=30.0, width=224, height=224)
 FLOOR = 1.1  # distance from the camera to the box floor [m]
@@ -38,6 +38,10 @@ def test_the_landing_is_the_region_where_the_object_was_last_seen_not_the_larges
     assert followed.detected
     assert np.allclose(followed.pixel, [59.5, 149.5], atol=1.0)
     assert np.allclose(followed.position[:2], _world(59.5, 149.5)[:2], atol=1e-3)
+    # last seen 6 cm short of where it came to rest (it slid on after the last look): found
+    slid = detect_landing(before, after, distance, CAMERA, near=_world(60, 177))
+    assert slid.detected and np.allclose(slid.pixel, [59.5, 149.5], atol=1.0)
+    assert not detect_landing(before, after, distance, CAMERA, near=_world(60, 177), near_radius=0.05).detected
     # last seen out of every region's reach (it left the box): no landing, not the knocked one
     gone = detect_landing(before, after, distance, CAMERA, near=_world(5, 5))
     assert not gone.detected
@@ -79,3 +83,38 @@ def test_an_object_that_leaves_the_view_is_followed_to_its_last_sighting():
     assert not track.settled
     u, _ = CAMERA.project(track.point)
     assert u < 20  # near the edge it left by, not at the resting object
+
+
+def _throw_burst(landing_xy, land_frame: int, dt: float = 0.002, standing_from: int = 5):
+    """Depth frames of a ball (2 cm radius) falling onto the box floor at `landing_xy` at frame
+    `land_frame` while moving 1 m/s in +y, beside an object 5 cm tall that came into view at
+    frame `standing_from` (it tipped over from out of view) and then stands still: high above
+    the floor, larger than the ball, but not flying."""
+    floor_z = CAMERA.position[2] - FLOOR
+    radius, g = 0.02, 9.81
+
+    def frame(i):
+        image = np.full((224, 224), FLOOR, np.float32)
+        if i >= standing_from:
+            _square(image, 70, 60, 8, FLOOR - 0.05)
+        left = max(land_frame - i, 0) * dt  # time to the touch-down
+        centre = np.array([landing_xy[0], landing_xy[1] - 1.0 * left, floor_z + radius + 0.5 * g * left ** 2])
+        u, v = CAMERA.project(centre)
+        if 4 <= u < 220 and 4 <= v < 220:
+            _square(image, int(round(u)), int(round(v)), 4, CAMERA.position[2] - centre[2] - radius)
+        return image
+
+    return frame
+
+
+def test_the_touchdown_is_the_object_that_flies_not_one_standing_still():
+    landing = (0.05, 0.72)
+    frame = _throw_burst(landing, land_frame=120)
+    before = np.full((224, 224), FLOOR, np.float32)
+    touchdown = detect_touchdown(frame, 300, 0.002, before, CAMERA, first_frame=30)
+    assert touchdown.detected
+    assert np.linalg.norm(touchdown.position[:2] - np.asarray(landing)) < 0.015
+    assert abs(touchdown.time - 120 * 0.002) < 0.01
+    # Taken for the thrown object, the standing one (nearer the camera than the floor by more
+    # than in_flight, and larger) would never leave its own "curve": no touch-down at all.
+    assert not detect_touchdown(frame, 300, 0.002, before, CAMERA, first_frame=30, min_step=0.0).detected

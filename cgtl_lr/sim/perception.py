@@ -101,7 +101,7 @@ class LandingDetection:
 
 def detect_landing(before: np.ndarray, after: np.ndarray, after_distance: np.ndarray,
                    camera: PinholeCamera, threshold: int = 30, min_area: int = 15,
-                   near: np.ndarray | None = None, near_radius: float = 0.05,
+                   near: np.ndarray | None = None, near_radius: float = 0.08,
                    before_distance: np.ndarray | None = None, min_closer: float = 0.004) -> LandingDetection:
     """The landing pixel from the image difference of the box camera before and after a throw.
 
@@ -110,8 +110,10 @@ def detect_landing(before: np.ndarray, after: np.ndarray, after_distance: np.nda
     gives the landing position in the robot frame. Which region that is: without `near`, the
     largest (the paper's detector); with `near`, where the burst last saw the thrown object
     (`follow_to_rest`; world [m]), the region at that point or nearest it within `near_radius`
-    metres, and none when none is. Whatever the landing knocked or a ball that crept changes
-    the image too, and is often larger than the object that landed. With `before_distance`
+    metres, and none when none is (0.08, `follow_to_rest`'s reach between two looks: where it
+    lost an object that slid on, the object rested 6-7 cm from its last sighting, and 0.05
+    missed it; README, "Two detector fixes"). Whatever the landing knocked or a ball that
+    crept changes the image too, and is often larger than the object that landed. With `before_distance`
     (the depth image before the throw) a region also changes where the surface came
     `min_closer` metres nearer the camera: a dark object on the dark floor changes its colour
     too little to be seen otherwise.
@@ -275,14 +277,16 @@ def detect_touchdown(frame: Callable[[int], np.ndarray], count: int, dt: float,
                      before_distance: np.ndarray, camera: PinholeCamera, *, search_every: int = 10,
                      coarse_every: int = 10, tolerance: float = 0.008, window: int = 4,
                      first_frame: int = 0, in_flight: float = 0.03, track_radius: float = 0.05,
-                     resting: list[BurstSighting] | None = None) -> TouchdownDetection:
+                     min_step: float = 0.01, resting: list[BurstSighting] | None = None) -> TouchdownDetection:
     """The touch-down from a burst of `count` box-camera depth frames `dt` seconds apart.
 
     `frame(i)` returns frame i's distances. While the object flies freely its sightings follow
     a smooth curve; the touch-down is the first frame where the sighting leaves the curve the
     previous ones trace by more than `tolerance` metres (or is gone). Frames are looked at
     every `search_every` from `first_frame` until something flies in view (at least
-    `in_flight` above the background), every `coarse_every` while it flies, then the interval
+    `in_flight` above the background, and at least `min_step` metres from every sighting of
+    the frame looked at before: an object at rest that stands that high, or one creeping in
+    the box, is not the thrown one), every `coarse_every` while it flies, then the interval
     of the first departure is bisected to one frame. Once followed, the object is the region
     nearest the curve's prediction (within `track_radius`). The touch-down position is where
     the curve through the last free sightings stood at the last free frame, lowered to the
@@ -298,11 +302,16 @@ def detect_touchdown(frame: Callable[[int], np.ndarray], count: int, dt: float,
     # burst's first frame too: the thrown object is what is nearer than both.
     before_distance = np.minimum(before_distance, frame(0))
 
+    earlier = [sight_objects(before_distance, frame(max(0, first_frame - search_every)), camera)]
+    looked[0] += 1
+
     def follow(i: int, free: list) -> BurstSighting | None:
         looked[0] += 1
         found = sight_objects(before_distance, frame(i), camera)
         if len(free) < 2:  # nothing to predict from yet: what flies high above the background
-            flying = [f for f in found if f.point[2] - f.support[2] > in_flight]
+            flying = [f for f in found if f.point[2] - f.support[2] > in_flight
+                      and all(np.linalg.norm(f.point - e.point) >= min_step for e in earlier[0])]
+            earlier[0] = found
             return flying[0] if flying else None
         if not found:
             return None

@@ -118,3 +118,5 @@ def test_the_touchdown_is_the_object_that_flies_not_one_standing_still():
     # Taken for the thrown object, the standing one (nearer the camera than the floor by more
     # than in_flight, and larger) would never leave its own "curve": no touch-down at all.
     assert not detect_touchdown(frame, 300, 0.002, before, CAMERA, first_frame=30, min_step=0.0).detected
+    # a search that would start after the burst's last frame finds nothing, and does not fail
+    assert not detect_touchdown(frame, 300, 0.002, before, CAMERA, first_frame=400).detected

@@ -302,7 +302,7 @@ def detect_touchdown(frame: Callable[[int], np.ndarray], count: int, dt: float,
     # burst's first frame too: the thrown object is what is nearer than both.
     before_distance = np.minimum(before_distance, frame(0))
 
-    earlier = [sight_objects(before_distance, frame(max(0, first_frame - search_every)), camera)]
+    earlier = [sight_objects(before_distance, frame(min(max(0, first_frame - search_every), count - 1)), camera)]
     looked[0] += 1
 
     def follow(i: int, free: list) -> BurstSighting | None:

@@ -119,4 +119,9 @@ def test_the_touchdown_is_the_object_that_flies_not_one_standing_still():
     # than in_flight, and larger) would never leave its own "curve": no touch-down at all.
     assert not detect_touchdown(frame, 300, 0.002, before, CAMERA, first_frame=30, min_step=0.0).detected
     # a search that would start after the burst's last frame finds nothing, and does not fail
-    assert not detect_touchdown(frame, 300, 0.002, before, CAMERA, first_frame=400).detected
+    def burst(i):  # as the box camera's burst: frames 0 .. 299 only
+        if not 0 <= i < 300:
+            raise IndexError(i)
+        return frame(i)
+
+    assert not detect_touchdown(burst, 300, 0.002, before, CAMERA, first_frame=400).detected

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -81,6 +83,24 @@ def test_the_simulators_truth_splits_the_throws_into_aim_bounce_and_detector():
     assert "throw_truth" not in summarize(HAND_MADE)
 
 
+def test_the_truth_says_which_way_misses_and_bounce_outs_went():
+    def at(touchdown, rest, dxdy, rest_dxdy=(math.nan, math.nan)):
+        return replace(_thrown(2, rest, touchdown, rest), touchdown_dx=dxdy[0], touchdown_dy=dxdy[1],
+                       rest_dx=rest_dxdy[0], rest_dy=rest_dxdy[1])
+
+    outcomes = [
+        at(2, 2, (0.01, 0.02)),  # a hit
+        at(6, 6, (0.00, 0.09)),  # long: came down in the compartment behind
+        at(-1, -1, (0.00, -0.07)),  # short: on the near wall
+        at(3, 3, (0.10, 0.01)),  # to a side
+        at(2, -1, (0.01, 0.04), (0.02, 0.12)),  # down in the target, bounced out over the far wall
+    ]
+    truth = summarize(outcomes)["throw_truth"]
+    assert truth["misses"] == {"long": 1, "short": 1, "side": 1, "unknown": 0}
+    assert truth["bounce_outs"] == {"long": 1, "short": 0, "side": 0, "unknown": 0}
+    assert truth["median_touchdown_offset"] == pytest.approx([0.01, 0.02])
+
+
 def test_splits_move_the_box_and_swap_objects(tmp_path):
     assert make_split("seen").scene.box_offset == (0.0, 0.0)
     assert make_split("new_position").scene.box_offset == (0.0, 0.10)
@@ -126,6 +146,12 @@ def test_heuristic_evaluation_writes_valid_metrics(tmp_path, split):
         truth = written["throw_truth"]
         assert truth["throws"] == totals["throws"]
         assert truth["bounced_out"]["count"] <= truth["touchdown_in_target"]["count"] <= truth["throws"]
+        rows = [r for r in csv.DictReader((tmp_path / split / "attempts.csv").open()) if r["thrown"] == "True"]
+        for r in rows:  # the touch-down's offset agrees with its compartment
+            dx, dy = float(r["touchdown_dx"]), float(r["touchdown_dy"])
+            inside = max(abs(dx), abs(dy)) < SceneConfig().box.compartment_size / 2
+            assert inside == (r["touchdown_compartment"] == r["target_compartment"])
+        assert (tmp_path / split / "landings.png").stat().st_size > 1000
 
 
 def test_same_seed_same_metrics(tmp_path):

@@ -41,6 +41,14 @@ class Outcome:
     # compartment under the object's centre of mass at its first contact, and where it rested.
     touchdown_compartment: int = -2
     rest_compartment: int = -2
+    # Simulator truth, in the box's frame from the target compartment's centre [m] (NaN without
+    # it): where the centre of mass was at the first contact (dx along the box's columns, dy
+    # along its rows, away from the robot) and where it rested (dz: height above the floor).
+    touchdown_dx: float = math.nan
+    touchdown_dy: float = math.nan
+    rest_dx: float = math.nan
+    rest_dy: float = math.nan
+    rest_dz: float = math.nan
 
     def as_row(self) -> dict:
         return asdict(self)
@@ -155,8 +163,30 @@ def throw_truth(outcomes: list[Outcome]) -> dict | None:
         "detector_agrees": sum(o.landing_compartment == o.rest_compartment for o in thrown),
     }
     n = len(thrown)
-    return {"throws": n, **{k: {"rate": c / n, "count": c, "ci95": wilson_interval(c, n)}
-                            for k, c in counts.items()}}
+    out = {"throws": n, **{k: {"rate": c / n, "count": c, "ci95": wilson_interval(c, n)}
+                           for k, c in counts.items()}}
+    missed = [o for o in thrown if o.touchdown_compartment != o.target_compartment]
+    bounced = [o for o in thrown if o.touchdown_compartment == o.target_compartment != o.rest_compartment]
+    out["misses"] = offset_directions([(o.touchdown_dx, o.touchdown_dy) for o in missed])
+    out["bounce_outs"] = offset_directions([(o.rest_dx, o.rest_dy) for o in bounced])
+    touchdowns = np.array([(o.touchdown_dx, o.touchdown_dy) for o in thrown], float)
+    finite = touchdowns[np.all(np.isfinite(touchdowns), axis=1)]
+    out["median_touchdown_offset"] = np.median(finite, axis=0).tolist() if len(finite) else [math.nan] * 2
+    return out
+
+
+def offset_directions(offsets) -> dict:
+    """How many of these (dx, dy) offsets from a compartment's centre lie mostly beyond it
+    (`long`: dy > |dx|), short of it (`short`: -dy > |dx|), to a side (`side`), or are unknown."""
+    counts = {"long": 0, "short": 0, "side": 0, "unknown": 0}
+    for dx, dy in offsets:
+        if not (math.isfinite(dx) and math.isfinite(dy)):
+            counts["unknown"] += 1
+        elif abs(dy) > abs(dx):
+            counts["long" if dy > 0 else "short"] += 1
+        else:
+            counts["side"] += 1
+    return counts
 
 
 def per_object(outcomes: list[Outcome]) -> dict:

@@ -85,10 +85,19 @@ def outcome_of(attempt, round_index: int, box=None) -> Outcome:
         offset = float(np.linalg.norm(attempt.truth.com_offset[:2]))
     thrown = attempt.throw_outcome is not None
     touchdown = rest = TRUTH_UNKNOWN
+    where = {}
     if thrown and attempt.truth is not None and box is not None:
         com = np.asarray(attempt.truth.com_at_first_contact, float)
         touchdown = box.compartment_of(com[:2]) if np.all(np.isfinite(com)) else -1
         rest = int(attempt.truth.rest_compartment)
+        at_rest = np.asarray(attempt.truth.rest_position, float)
+        if attempt.target_compartment >= 0:
+            for name, point in (("touchdown", com), ("rest", at_rest)):
+                if np.all(np.isfinite(point)):
+                    dx, dy = box.offset_from(int(attempt.target_compartment), point[:2])
+                    where.update({f"{name}_dx": float(dx), f"{name}_dy": float(dy)})
+            if np.all(np.isfinite(at_rest)):
+                where["rest_dz"] = float(at_rest[2] - box.floor_height)
     return Outcome(
         round=round_index, object=attempt.truth.object_name if attempt.grasp_success and attempt.truth else "",
         grasp_success=attempt.grasp_success, thrown=thrown,
@@ -99,7 +108,7 @@ def outcome_of(attempt, round_index: int, box=None) -> Outcome:
         overspeed=attempt.throw_outcome.overspeed if thrown else False,
         target_compartment=int(attempt.target_compartment),
         landing_compartment=attempt.throw_outcome.landing_compartment if thrown else -1,
-        touchdown_compartment=touchdown, rest_compartment=rest)
+        touchdown_compartment=touchdown, rest_compartment=rest, **where)
 
 
 def split_of(cfg: EvalConfig):
@@ -177,8 +186,11 @@ def evaluate(cfg: EvalConfig) -> dict:
         writer.writerows(o.as_row() for o in outcomes)
     try:
         plot_per_object(metrics, out / "per_object.png")
+        if any(math.isfinite(o.touchdown_dx) for o in outcomes):
+            plot_landings(outcomes, split.scene.box, out / "landings.png",
+                          f"{metrics['policy_type']} on {metrics['split']}")
     except Exception as exc:  # a figure is a convenience; the metrics are already written
-        logger.warning("per-object figure not written: %s", exc)
+        logger.warning("evaluation figure not written: %s", exc)
     return metrics
 
 
@@ -230,4 +242,45 @@ def plot_per_object(metrics: dict, path: Path) -> None:
     g, t, c = (metrics[k]["mean"] for k in ("gsr", "tsr", "cr"))
     ax.set_title(f"{metrics['policy_type']} on {metrics['split']}: GSR {100 * g:.0f}%  "
                  f"TSR {100 * t:.0f}%  CR {100 * c:.0f}%", fontsize=9)
+    save_figure(fig, path, dpi=120)
+
+
+def plot_landings(outcomes: list[Outcome], box, path: Path, title: str) -> None:
+    """Where each throw's object first came down (the simulator's truth), from the target
+    compartment's centre in the box's frame, over the compartment and its walls (grey): rested in the
+    target, bounced out (a line to where it rested) or missed by the aim."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    from cgtl_lr.utils.figures import save_figure
+
+    half, wall = 100 * box.compartment_size / 2, 100 * box.wall_thickness
+    fig, ax = plt.subplots(figsize=(4.6, 4.6))
+    ax.add_patch(Rectangle((-half - wall, -half - wall), 2 * (half + wall), 2 * (half + wall), color="0.8"))
+    ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, color="white"))  # inside its walls
+    thrown = [o for o in outcomes if o.valid and o.thrown and math.isfinite(o.touchdown_dx)]
+    kinds = {"rested in the target": ("#2a9d47", lambda o: o.rest_compartment == o.target_compartment),
+             "bounced out": ("#e08a1e", lambda o: o.touchdown_compartment == o.target_compartment
+                             != o.rest_compartment),
+             "missed by the aim": ("#c0392b", lambda o: o.touchdown_compartment != o.target_compartment
+                                   and o.rest_compartment != o.target_compartment)}
+    for label, (colour, test) in kinds.items():
+        mine = [o for o in thrown if test(o)]
+        for o in mine if label == "bounced out" else []:
+            if math.isfinite(o.rest_dx):
+                ax.plot([100 * o.touchdown_dx, 100 * o.rest_dx], [100 * o.touchdown_dy, 100 * o.rest_dy],
+                        color=colour, lw=0.6, alpha=0.6)
+        ax.scatter([100 * o.touchdown_dx for o in mine], [100 * o.touchdown_dy for o in mine], s=12,
+                   color=colour, label=f"{label} ({len(mine)})", zorder=3)
+    lim = 3 * half + 1.5 * wall
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("touch-down dx, along the box's columns [cm]")
+    ax.set_ylabel("touch-down dy, away from the robot [cm]")
+    ax.set_title(f"{title}: {len(thrown)} throws (simulator's truth)", fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
     save_figure(fig, path, dpi=120)

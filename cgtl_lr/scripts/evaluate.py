@@ -80,13 +80,18 @@ def evaluate_policy(argv: list[str]) -> int:
               f"{share['touchdown_in_target']}, rested in it {share['rest_in_target']}, bounced out "
               f"{share['bounced_out']}; the detected compartment is where it rested in "
               f"{share['detector_agrees']}")
+        dx, dy = (100 * v for v in truth["median_touchdown_offset"])
+        ways = {k: ", ".join(f"{n} {c}" for n, c in truth[k].items() if c) or "none"
+                for k in ("misses", "bounce_outs")}
+        print(f"  touch-downs a median {dx:+.1f} / {dy:+.1f} cm from the target's centre (dx along the box's "
+              f"columns / dy away from the robot); misses: {ways['misses']}; bounce-outs: {ways['bounce_outs']}")
     print(f"  {'object':16s} {'throws':>6s} {'TSR':>6s} {'landing err cm':>14s} {'grasp-CoM cm':>12s}")
     for name, row in metrics["per_object"].items():
         err = row["median_landing_error"]
         off = row["mean_grasp_offset_from_com"]
         print(f"  {name:16s} {row['throws']:6d} {_pct(row['tsr']):>6s} "
               f"{100 * err if err == err else float('nan'):14.1f} {100 * off if off == off else float('nan'):12.1f}")
-    print(f"metrics, attempts and a figure are in {out}")
+    print(f"metrics, attempts and figures (per_object.png, landings.png) are in {out}")
     return 0
 
 

@@ -88,6 +88,12 @@ class BoxLayout:
         )
         return np.append(self._to_world(local), self.floor_height)
 
+    def offset_from(self, index: int, world_xy) -> np.ndarray:
+        """(dx, dy) [m] of the point (x, y) from compartment `index`'s centre in the box's frame:
+        dx along its columns, dy along its rows (away from the robot)."""
+        center = self.compartment_center(index)[:2]
+        return self._to_local(np.asarray(world_xy, dtype=float)[:2]) - self._to_local(center)
+
     def compartment_of(self, world_xy) -> int:
         """Compartment index containing (x, y), or -1 outside every compartment's inner area."""
         local = self._to_local(np.asarray(world_xy, dtype=float)[:2])

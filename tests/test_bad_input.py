@@ -95,6 +95,8 @@ def test_box_region_comes_from_the_cell_and_keeps_the_papers_splits():
      "eval.max_failures_in_a_row: expected an integer >= 0 (0: off), got -2"),
     ("cgtl-eval", ["--policy.type=heuristic", "--policy.precision=half"],
      "policy.precision: expected one of ['auto', 'fp32', 'bf16'], got 'half'"),
+    ("cgtl-eval", ["--policy.type=heuristic", "--policy.aim_height=roof"],
+     "policy.aim_height: expected one of ['floor', 'object_centre'], got 'roof'"),
     ("cgtl-eval", ["--policy.type=heuristic", "--eval.attemps=3"],
      "--eval.attemps: not a flag of this command (did you mean --eval.attempts?)"),
     ("cgtl-record", ["--dataset.num_episodes=ten"],
@@ -115,6 +117,7 @@ def test_train_names_the_malformed_flag():
 @pytest.mark.parametrize("flag, named", [
     ("--policy.precision=half", "--policy.precision: expected one of ['auto', 'fp32', 'bf16'], got 'half'"),
     ("--policy.reference=magic", "--policy.reference: expected one of ['ltr', 'ipe', 'none'], got 'magic'"),
+    ("--policy.aim_height=roof", "--policy.aim_height: expected one of ['floor', 'object_centre'], got 'roof'"),
 ])
 def test_train_names_the_policy_field_its_config_refuses(flag, named):
     out = run_cli("cgtl-train", f"--config={REPO_ROOT / 'policies' / 'cgtl.yaml'}", flag)

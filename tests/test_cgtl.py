@@ -457,6 +457,26 @@ def test_decisions_stay_on_objects_and_compose_the_throw_speed():
     assert throw.reference_speed > ipe.speed  # drag needs a faster throw than the ideal projectile
 
 
+def test_ltr_can_aim_at_the_height_of_the_held_objects_centre():
+    from cgtl_lr.policies.ltr import lying_centre_height
+
+    obs = {**observation(), "mass": np.array([0.2])}
+    assert lying_centre_height(obs["depth"], obs["grasp_mask"]) == pytest.approx(0.015)  # a 3 cm block
+    on_a_pile = obs["depth"].copy()
+    on_a_pile[80:140, 70:150] += 0.02  # the block lies on a 2 cm layer: still 3 cm tall
+    assert lying_centre_height(on_a_pile, obs["grasp_mask"]) == pytest.approx(0.015)
+    assert lying_centre_height(obs["depth"], None) == 0.0
+    geometry = {"distance": 0.6, "height": -0.4, "elevation": np.pi / 4}
+    floor, centre = small_policy("cgtl"), small_policy("cgtl", aim_height="object_centre")
+    grasp = floor.choose_grasp(obs)
+    v_floor = floor.throw_reference(obs, grasp, geometry)[0]
+    v_centre = centre.throw_reference(obs, grasp, geometry)[0]
+    raised = floor.throw_reference(obs, grasp, {**geometry, "height": -0.4 + 0.015})[0]
+    assert v_centre == pytest.approx(raised) and v_centre > v_floor  # a higher end point, a faster throw
+    with pytest.raises(ValueError, match="aim_height: expected one of"):
+        small_policy("cgtl", aim_height="roof")
+
+
 def test_a_method_without_the_throw_term_keeps_it_out_through_save_and_load(tmp_path):
     from lerobot.configs.policies import PreTrainedConfig
 

@@ -255,17 +255,3 @@ def test_an_off_centre_grasp_is_weighed_and_its_release_predicted(seen_objects, 
     assert np.linalg.norm(released - predicted) < 0.3 * np.linalg.norm(released - tool)  # ... and is predicted
     assert abs(lever["lever_offset"][0]) > 0.02  # the centre leaves ahead of r or behind it
 
-
-def test_the_aim_offset_moves_the_aim_point_along_the_throw():
-    from cgtl_lr.sim.config import ThrowConfig
-    from cgtl_lr.sim.throw import throw_geometry
-
-    target = np.array([0.12, 0.70, -0.30])
-    centre, short = throw_geometry(ThrowConfig(), target), throw_geometry(ThrowConfig(aim_offset=-0.03), target)
-    assert short["distance"] == pytest.approx(centre["distance"] - 0.03)
-    for key in ("azimuth", "height", "elevation"):
-        assert short[key] == pytest.approx(centre[key])
-    np.testing.assert_allclose(short["release"], centre["release"])
-    # the drag-free speed falls with it: a shorter throw
-    speeds = [release_speed(g["distance"], g["height"], 1.0, 0.0, g["elevation"]) for g in (centre, short)]
-    assert speeds[1] < speeds[0]

@@ -27,6 +27,9 @@ class PolicyChoice:
     # A trained policy's throw reference, overriding its checkpoint's: from the held object's
     # centre (true) or from the tool point, the paper's (false); CGTLConfig.throw_lever
     throw_lever: bool | None = None
+    # A trained policy's LTR aim height, overriding its checkpoint's: floor | object_centre
+    # (CGTLConfig.aim_height)
+    aim_height: str | None = None
     # The heuristic's grasp exploration, for recording data to learn grasps from (shares of
     # attempts; scripted.HeuristicPolicy): a random pixel of the object and a random rotation,
     # a random rotation at its usual pixel, and extra pixel jitter around the object's middle.
@@ -44,6 +47,11 @@ class PolicyChoice:
         """The throw flags' values, before anything is recorded or evaluated."""
         if self.precision is not None:
             check_precision(self.precision, "policy.precision")
+        if self.aim_height is not None:
+            from cgtl_lr.policies.cgtl.configuration_cgtl import AIM_HEIGHTS
+
+            if self.aim_height not in AIM_HEIGHTS:
+                raise ValueError(f"policy.aim_height: expected one of {list(AIM_HEIGHTS)}, got {self.aim_height!r}")
         if not (isinstance(self.speed_noise, (int, float)) and 0.0 <= self.speed_noise <= MAX_SPEED_NOISE):
             raise ValueError(f"policy.speed_noise: expected a half-width in m/s in [0, "
                              f"{MAX_SPEED_NOISE:g}], got {self.speed_noise!r}")
@@ -73,7 +81,7 @@ def make_policy(choice: PolicyChoice | None = None, *, seed: int | None = None,
     choice.validate()
     if choice.path:
         return load_trained_policy(choice.path, device=choice.device, precision=choice.precision,
-                                   throw_lever=choice.throw_lever)
+                                   throw_lever=choice.throw_lever, aim_height=choice.aim_height)
     policy_type = choice.type
     if policy_type == "heuristic":
         return HeuristicPolicy(rotations=rotations, seed=seed, explore_random=choice.explore_random,
@@ -105,10 +113,11 @@ def load_throw_reference(choice: PolicyChoice):
 
 
 def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | None = None,
-                        throw_lever: bool | None = None) -> GraspThrowPolicy:
+                        throw_lever: bool | None = None,
+                        aim_height: str | None = None) -> GraspThrowPolicy:
     """A policy saved with `save_pretrained` (a directory holding config.json and weights);
-    `precision` (auto | fp32 | bf16) and `throw_lever` override the checkpoint's where its
-    config has them."""
+    `precision` (auto | fp32 | bf16), `throw_lever` and `aim_height` override the checkpoint's
+    where its config has them."""
     path = Path(path)
     config_file = path / "config.json"
     if not config_file.is_file():
@@ -120,7 +129,8 @@ def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | 
                          f"policy types: {sorted(classes)}")
     cls = classes[policy_type]
     config = None
-    overrides = {k: v for k, v in (("precision", precision), ("throw_lever", throw_lever))
+    overrides = {k: v for k, v in (("precision", precision), ("throw_lever", throw_lever),
+                                   ("aim_height", aim_height))
                  if v is not None and hasattr(cls.config_class, k)}
     if overrides:
         from lerobot.configs.policies import PreTrainedConfig

@@ -18,6 +18,21 @@ from cgtl_lr.policies.are_net.modeling_are_net import AreNetPolicy
 from cgtl_lr.policies.are_net.processor_are_net import observation_batch
 
 
+def lying_centre_height(depth: np.ndarray, mask: np.ndarray | None, ring_px: int = 3) -> float:
+    """Half the grasped object's height [m] in the heightmap before the grasp: where its centre
+    is when it lies on a floor. Its top is the 90th percentile of the heights under its `mask`,
+    what it lay on the 25th percentile of a `ring_px` ring around it; 0 without a mask."""
+    if mask is None or not np.any(mask):
+        return 0.0
+    from scipy.ndimage import binary_dilation
+
+    depth = np.asarray(depth, float).reshape(np.shape(mask))
+    inside = np.asarray(mask) > 0
+    ring = binary_dilation(inside, iterations=ring_px) & ~inside
+    support = float(np.percentile(depth[ring], 25)) if np.any(ring) else 0.0
+    return 0.5 * max(0.0, float(np.percentile(depth[inside], 90)) - support)
+
+
 @dataclass
 class ThrowReference:
     speed: float  # v_r [m/s]; NaN where no speed reaches the target (see reason)

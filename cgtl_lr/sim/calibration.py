@@ -48,7 +48,7 @@ def calibrated_k(obj, config: SceneConfig | None = None) -> float:
     key = (obj.name, obj.aero.k_linear, obj.aero.k_quadratic, round(obj.mass, 9),
            config.throw.elevation_deg, tuple(config.box.center), config.box.floor_z,
            tuple(config.box_offset), config.throw.p0_radius, config.throw.p0_height,
-           config.throw.release_distance, config.throw.aim_offset)
+           config.throw.release_distance)
     if key not in _CALIBRATED:
         target = np.array([config.box.center[0] + config.box_offset[0],
                            config.box.center[1] + config.box_offset[1], config.box.floor_z])

@@ -95,10 +95,6 @@ class ThrowConfig:
     p0_height: float = 0.14  # TCP height of p0 above the workbench [m]
     release_distance: float = 0.18  # c_d: distance along the throw line from p0 to r [m]
     elevation_deg: float = 45.0  # release direction above the horizontal
-    # Where a throw aims: this far [m] along its direction from the target compartment's
-    # centre (negative: short of it). Every throw reference and the primitive plan with it;
-    # success is still the compartment.
-    aim_offset: float = 0.0
     wind_up_deg: float = 40.0  # the wrist is cocked back this far at p0 and flicks forward
     acceleration_fraction: float = 0.7  # share of c_d spent accelerating (from rest at p0)
     follow_through: float = 0.06  # m of braking along the line after the release

@@ -60,8 +60,7 @@ def throw_geometry(config: ThrowConfig, target) -> dict:
     """Where a throw toward `target` starts and releases (paper Eqs. 1-3).
 
     Returns p0, the azimuth alpha, the release point r, and the horizontal distance and
-    relative height from r to the target: the inputs of the projectile equations. The distance
-    runs to the aim point, `config.aim_offset` beyond the target along the throw.
+    relative height from r to the target: the inputs of the projectile equations.
     """
     t = config
     target = np.asarray(target, float)
@@ -71,7 +70,7 @@ def throw_geometry(config: ThrowConfig, target) -> dict:
     elev = np.deg2rad(t.elevation_deg)
     u = np.array([np.cos(elev) * direction[0], np.cos(elev) * direction[1], np.sin(elev)])
     release = p0 + t.release_distance * u
-    distance = float(np.linalg.norm(target[:2] - release[:2])) + t.aim_offset
+    distance = float(np.linalg.norm(target[:2] - release[:2]))
     return {"p0": p0, "azimuth": alpha, "release": release, "distance": distance,
             "height": float(target[2] - release[2]), "elevation": elev}
 

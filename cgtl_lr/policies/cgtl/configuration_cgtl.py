@@ -21,6 +21,7 @@ from cgtl_lr.sim.config import BinConfig, GraspConfig
 from cgtl_lr.utils.precision import check_precision
 
 REFERENCES = ("ltr", "ipe", "none")
+AIM_HEIGHTS = ("floor", "object_centre")  # CGTLConfig.aim_height
 
 
 @PreTrainedConfig.register_subclass("cgtl")
@@ -74,6 +75,12 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # gripper turns during the throw (the robot's kinematics and the grasp mask's centroid;
     # cgtl_lr/physics/lever.py). False: the paper's, PE-AD from the tool point.
     throw_lever: bool = True
+    # Where LTR's flight ends (ours): `floor`, the target on the compartment's floor (the
+    # paper's), or `object_centre`, the height the held object's centre has when it lies there
+    # (half its height in the heightmap before the grasp). ARE-Net's k̄ labels end at the
+    # touch-down, where the detector puts the object's centre; a flight planned to the floor
+    # with them comes down that much short.
+    aim_height: str = "floor"
     mtc_uses_grasp_affordance: bool = True  # Q_g into MTC-Net
     mtc_uses_are_features: bool = True  # ARE-Net's image features k_u into MTC-Net
     shared_encoders: bool = True  # MTC-Net reuses G-Net's (frozen) encoders; False: CGTL-I
@@ -121,6 +128,8 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
         if self.reference == "none" and not self.compensation:
             raise ValueError("compensation: a method without a throw reference needs MTC-Net "
                              "(compensation: true) to choose the speed")
+        if self.aim_height not in AIM_HEIGHTS:
+            raise ValueError(f"aim_height: expected one of {list(AIM_HEIGHTS)}, got {self.aim_height!r}")
         if self.grasp_candidates not in ("clear", "all"):
             raise ValueError(f"grasp_candidates: expected 'clear' or 'all', got {self.grasp_candidates!r}")
         check_precision(self.precision, "precision")

@@ -17,7 +17,7 @@ from cgtl_lr.policies.cgtl.failure_memory import FailureMemory
 from cgtl_lr.policies.cgtl.networks import MTCNet, make_grasp_net
 from cgtl_lr.policies.grasp_geometry import clear_grasps
 from cgtl_lr.policies.image_filters import gaussian_blur2d, max_filter2d
-from cgtl_lr.policies.ltr import LearnedThrowReference
+from cgtl_lr.policies.ltr import LearnedThrowReference, lying_centre_height
 from cgtl_lr.sim.config import BinConfig, GraspConfig, GripperConfig
 from cgtl_lr.utils.precision import autocast, compute_dtype
 
@@ -259,6 +259,8 @@ class CGTLPolicy(PreTrainedPolicy):
         if self.config.reference == "none":
             return 0.0, float("nan")
         d, h, a, f = geometry["distance"], geometry["height"], geometry["elevation"], 1.0
+        if self.config.aim_height == "object_centre" and self.config.reference == "ltr":
+            h += lying_centre_height(np.asarray(observation["depth"]), observation.get("grasp_mask"))
         ideal = float(release_speed(d, h, 1.0, 0.0, a))
         if self.config.throw_lever and "lever_offset" in geometry:  # the held object's own release
             lever = held_release(d, h, a, geometry["lever_offset"], geometry["lever_velocity"])

@@ -10,7 +10,12 @@ within the tolerance below.
 Re-recorded on 2026-12-22 again when throws began keeping where the held object's centre left
 (`complementary_info.lever_offset` / `lever_velocity`) and their labels were computed from
 there (cgtl_lr/physics/lever.py): against the reference before, only those two new features
-and the labels range_error (3 values), lateral_error (3) and hindsight_speed (4) changed."""
+and the labels range_error (3 values), lateral_error (3) and hindsight_speed (4) changed.
+
+Re-recorded on 2026-12-22 a third time when evaluations began writing where each throw came
+down and rested (attempts.csv's touchdown_dx/dy and rest_dx/dy/dz, throw_truth's misses,
+bounce_outs and median_touchdown_offset): against the reference before, only those were new,
+and every other value matched within the tolerance below."""
 
 import json
 import math

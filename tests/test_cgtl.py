@@ -327,6 +327,38 @@ def test_mtc_net_read_at_pixels_gives_its_full_map_there():
     assert float(full.std()) > 1e-3
 
 
+def test_a_throw_update_reads_g_nets_windows_as_its_whole_maps_give_them():
+    """A throw update computes G-Net's Q_g only at the windows MTC-Net reads (`window_maps`):
+    Q_t at the grasp pixels and its gradients are those of the whole maps, at the edges too."""
+    from cgtl_lr.learning.replay import ARE_FEATURES
+
+    policy = small_policy("cgtl", precision="fp32")
+    torch.manual_seed(4)
+    with torch.no_grad():
+        for p in list(policy.mtc.parameters()) + list(policy.gnet.parameters()):
+            p.add_(0.05 * torch.randn_like(p))
+    algo = DoubleDQN(policy, DoubleDQNConfig())
+    n = 5
+    state = {S.COLOR: torch.rand(n, 3, 224, 224), S.DEPTH: torch.rand(n, 1, 224, 224) * 0.06,
+             S.TARGET: torch.randn(n, 3), S.MASS: torch.rand(n) * 0.2 + 0.01}
+    with torch.no_grad():
+        state[ARE_FEATURES] = policy.are_net.image_features(state[S.COLOR], state[S.DEPTH]).float()
+    pixels = torch.tensor([[0, 0], [223, 223], [5, 200], [112, 100], [217, 3]])
+    k = torch.full((n,), 0.02)
+    windowed = algo.throw_q(policy.mtc, state, pixels, k)
+    grads = torch.autograd.grad(windowed.sum(), list(policy.mtc.parameters()), allow_unused=True)
+    q_g, g_u, g_p = algo.grasp_outputs(state)
+    whole = policy.mtc(color=state[S.COLOR], depth=state[S.DEPTH], target_xy=state[S.TARGET][:, :2],
+                       mass=state[S.MASS], g_u=g_u, g_p=g_p, q_g=q_g, k_u=state[ARE_FEATURES], at=pixels,
+                       object_k=k)
+    expected = torch.autograd.grad(whole.sum(), list(policy.mtc.parameters()), allow_unused=True)
+    torch.testing.assert_close(windowed, whole, atol=1e-5, rtol=1e-5)
+    for a, b in zip(grads, expected):
+        if b is not None:
+            torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
+    assert float(whole.std()) > 1e-4
+
+
 def test_throw_updates_read_the_are_features_stored_once_a_state():
     from cgtl_lr.learning.replay import ARE_FEATURES, AgentBuffers
 

@@ -39,6 +39,60 @@ def test_a_rotated_scene_gives_the_rotated_q_map():
     assert float(q.std()) > 1e-3  # the map is not flat: the comparison means something
 
 
+def test_windows_of_the_q_map_are_the_whole_maps_cut_there():
+    """`window_maps` turns the views back only at square windows (what MTC-Net reads at a
+    throw's grasp pixel): the whole map's values there; past the map's edge, its edge."""
+    torch.manual_seed(0)
+    net = RotatedGraspNet(18).eval()
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(0.05 * torch.randn_like(p))  # (a map that is not flat)
+    depth = torch.from_numpy(np.stack([scene(1), scene(2), scene(3)]))[:, None]
+    target = torch.tensor([[0.1, 0.7], [-0.2, 0.6], [0.0, 0.65]])
+    origin = torch.tensor([[40, 64], [-32, 150], [130, -8]])  # inside; past the left; past the top
+    with torch.no_grad():
+        whole, features, _ = net(None, depth, target)
+        windows, window_features = net.window_maps(None, depth, target, origin, 120)
+    assert windows.shape == (3, 18, 120, 120)
+    steps = torch.arange(120)
+    for i, (u, v) in enumerate(origin.tolist()):
+        expected = whole[i][:, (v + steps).clamp(0, 223)][:, :, (u + steps).clamp(0, 223)]
+        torch.testing.assert_close(windows[i], expected, atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(window_features, features)
+    assert float(whole.std()) > 1e-3
+
+
+def test_several_states_turn_back_as_each_alone():
+    from cgtl_lr.policies.grasp_geometry import unrotated_maps
+
+    views = torch.randn(3 * 18, 2, 112, 112)
+    together = unrotated_maps(views, 18, 224, 224)
+    alone = torch.cat([unrotated_maps(views[18 * i:18 * (i + 1)], 18, 224, 224) for i in range(3)])
+    assert torch.equal(together, alone)
+
+
+def test_few_channel_batch_norm_in_the_contiguous_layout_is_batch_norm():
+    """ConvBNReLU normalises few channels through the contiguous layout in training (a CPU's
+    channels-last kernel is slow there): the same values, gradients and running statistics."""
+    from cgtl_lr.policies.cgtl.grasp_fcn import ConvBNReLU
+
+    torch.manual_seed(0)
+    x = (torch.randn(6, 4, 21, 21) * 3 + 1).contiguous(memory_format=torch.channels_last).requires_grad_()
+    bn, reference = torch.nn.BatchNorm2d(4), torch.nn.BatchNorm2d(4)
+    out = ConvBNReLU.normalised(bn, x)
+    assert out.is_contiguous(memory_format=torch.channels_last)
+    expected = reference(x.detach().contiguous().requires_grad_())
+    torch.testing.assert_close(out, expected)
+    torch.testing.assert_close(bn.running_mean, reference.running_mean)
+    torch.testing.assert_close(bn.running_var, reference.running_var)
+    grad = torch.randn_like(out)
+    out.backward(grad)
+    leaf = x.detach().contiguous().requires_grad_()
+    reference2 = torch.nn.BatchNorm2d(4)
+    reference2(leaf).backward(grad.contiguous())
+    torch.testing.assert_close(x.grad, leaf.grad)
+
+
 @pytest.mark.parametrize("pass_bytes", [1, 3_000_000, 10 ** 12])
 def test_the_views_a_few_at_a_time_give_the_map_of_one_pass(monkeypatch, pass_bytes):
     import cgtl_lr.policies.cgtl.grasp_fcn as grasp_fcn

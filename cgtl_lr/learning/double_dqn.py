@@ -250,6 +250,8 @@ class DoubleDQN(RLAlgorithm):
         color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
         q_g = g_u = g_p = None
         with torch.no_grad():
+            if windows is None and pixels is not None:  # G-Net's outputs where Q_t at the pixels reads them
+                windows = self.grasp_windows(state, pixels)
             if windows is None:
                 q_g, g_u, g_p = self.grasp_outputs(state)
             k_u = None
@@ -274,11 +276,26 @@ class DoubleDQN(RLAlgorithm):
 
     def grasp_windows(self, state: dict, pixels: torch.Tensor) -> dict | None:
         """G-Net's outputs cut to what MTC-Net's Q_t at `pixels` reads (`MTCNet.grasp_windows`),
-        for a G-Net that does not learn meanwhile; None where they cannot be cut."""
-        if self.policy.mtc is None:
+        without gradient, G-Net in eval mode (as `grasp_outputs`); None where they cannot be cut.
+        The rotated G-Net turns its views back only at the windows (`window_maps`)."""
+        p = self.policy
+        mtc, gnet = p.mtc, p.gnet
+        if mtc is None:
             return None
-        q_g, g_u, g_p = self.grasp_outputs(state)
-        return self.policy.mtc.grasp_windows(g_u, g_p, q_g, pixels)
+        grid = (p.config.grasp_resolution + 3) // 4 if hasattr(gnet, "window_maps") else None  # (two stride-2 layers)
+        window = mtc.fusion_windows(pixels, grid) if grid is not None else None
+        if window is None:
+            q_g, g_u, g_p = self.grasp_outputs(state)
+            return mtc.grasp_windows(g_u, g_p, q_g, pixels)
+        color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
+        scale = p.config.image_size // grid  # map pixels a cell
+        size = (2 * mtc.FUSION_REACH + 1) * scale
+        with torch.no_grad(), evaluating(gnet):
+            chunk = CPU_GRASP_MAPS_PER_PASS if color.device.type == "cpu" else len(color)
+            passes = [gnet.window_maps(color[i:i + chunk], depth[i:i + chunk], target[i:i + chunk],
+                                       window[i:i + chunk] * scale, size) for i in range(0, len(color), chunk)]
+            q_g, g_u = (torch.cat(parts) for parts in zip(*passes))
+        return mtc.grasp_windows(g_u, None, q_g, pixels, window=window)
 
     def throw_loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
         a = batch["action"]

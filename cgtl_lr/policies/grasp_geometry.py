@@ -67,8 +67,14 @@ def unrotated_maps(views: Tensor, rotations: int, height: int, width: int, mode:
     the input's grid (zero where a view did not reach)."""
     back = rotation_grids(rotations, height, width, inverse=True, device=views.device)
     b = len(views) // rotations
-    return F.grid_sample(views, back if b == 1 else back.repeat(b, 1, 1, 1), mode=mode, padding_mode="zeros",
-                         align_corners=False)
+    if b == 1:
+        return F.grid_sample(views, back, mode=mode, padding_mode="zeros", align_corners=False)
+    # several states: each rotation's views of all states as channels of one sample, so each
+    # grid is read once (repeating the grids copied 7 MB a state: 12 ms an update of 8 throws)
+    c, h, w = views.shape[1:]
+    stacked = views.view(b, rotations, c, h, w).transpose(0, 1).reshape(rotations, b * c, h, w)
+    out = F.grid_sample(stacked, back, mode=mode, padding_mode="zeros", align_corners=False)
+    return out.view(rotations, b, c, height, width).transpose(0, 1).reshape(b * rotations, c, height, width)
 
 
 def unrotated_masks(views: Tensor, rotations: int, height: int, width: int) -> Tensor:

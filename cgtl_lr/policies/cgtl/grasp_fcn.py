@@ -27,7 +27,7 @@ from torch import Tensor, nn
 from torch.nn.utils.fusion import fuse_conv_bn_weights
 
 from cgtl_lr.policies.cgtl.configuration_cgtl import CGTLConfig
-from cgtl_lr.policies.grasp_geometry import rotated_views, rotation_thetas, unrotated_maps
+from cgtl_lr.policies.grasp_geometry import rotated_views, rotation_grids, rotation_thetas, unrotated_maps
 
 
 # A full-resolution activation of the FCN's passes on a CPU (2-vCPU AMD EPYC, float32, AVX2; the
@@ -35,6 +35,8 @@ from cgtl_lr.policies.grasp_geometry import rotated_views, rotation_thetas, unro
 # leave the cache between layers; 6 or 9 at a time took 50-72 ms against 65-95 ms. Width 16
 # (7 MB): one pass is the fastest, 31-35 ms against 35-40 with 12 views and 39-45 with 6.
 CPU_PASS_BYTES = 7_500_000
+# Batch norm with fewer channels than this runs in the contiguous layout on a CPU (ConvBNReLU).
+CPU_CHANNELS_LAST_BN = 16
 
 
 class ConvBNReLU(nn.Sequential):
@@ -61,7 +63,17 @@ class ConvBNReLU(nn.Sequential):
                             conv.padding, conv.dilation)
             out = part if out is None else (out + part if torch.is_grad_enabled() else out.add_(part))
             start += x.shape[1]
-        return F.relu(out if bn is None else bn(out), inplace=True)
+        return F.relu(out if bn is None else self.normalised(bn, out), inplace=True)
+
+    @staticmethod
+    def normalised(bn: nn.BatchNorm2d, x: Tensor) -> Tensor:
+        """bn(x) (training: batch statistics). A CPU's channels-last batch norm is slow for a few
+        channels: 64 grasp patches of 4 channels at 79 px took 64 ms forward and backward against
+        9.5 ms through the contiguous layout (8 channels: 29 against 18 ms; 16: faster as is)."""
+        if (x.device.type == "cpu" and x.shape[1] < CPU_CHANNELS_LAST_BN and x.dim() == 4
+                and not x.is_contiguous() and x.is_contiguous(memory_format=torch.channels_last)):
+            return bn(x.contiguous()).contiguous(memory_format=torch.channels_last)
+        return bn(x)
 
     def folded(self) -> tuple[Tensor, Tensor]:
         """The convolution's weight and bias with the batch norm folded in (cached), in the
@@ -172,10 +184,9 @@ class RotatedGraspNet(nn.Module):
         per_view = self.fcn.stem[0].out_channels * views.shape[-2] * views.shape[-1] * views.element_size()
         return min(len(views), max(1, CPU_PASS_BYTES // per_view))
 
-    def logits(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
-        """Logits (B, R, H, W) at the input's resolution, and rotation 0's features."""
-        b, _, h, w = depth.shape
-        r = self.rotations
+    def view_logits(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
+        """Logits (B R, 1, S, S) of the R rotated views, and rotation 0's features (B, F, S/4, S/4)."""
+        b, r = depth.shape[0], self.rotations
         rotated = self.resample(self.inputs(color, depth))
         targets = target_xy.repeat_interleave(r, dim=0)
         chunk = self.views_per_pass(rotated)
@@ -184,13 +195,42 @@ class RotatedGraspNet(nn.Module):
         else:  # a few views a pass: their activations stay in cache (the same values)
             passes = [self.fcn(rotated[i:i + chunk], targets[i:i + chunk]) for i in range(0, len(rotated), chunk)]
             out, features = torch.cat([p[0] for p in passes]), torch.cat([p[1] for p in passes])
-        features = features.view(b, r, *features.shape[1:])[:, 0]
-        # grid_sample's zero padding would read "logit 0" outside the rotated view: pad with
-        # a very low logit instead (a grasp the network never saw is no grasp)
+        return out, features.view(b, r, *features.shape[1:])[:, 0]
+
+    # grid_sample's zero padding would read "logit 0" outside the rotated view: pad with
+    # a very low logit instead (a grasp the network never saw is no grasp)
+    OUTSIDE_LOGIT = -20.0
+
+    def logits(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor]:
+        """Logits (B, R, H, W) at the input's resolution, and rotation 0's features."""
+        b, _, h, w = depth.shape
+        out, features = self.view_logits(color, depth, target_xy)
         # (in float32: under bfloat16 autocast, Q_g keeps the resolution an argmax needs)
-        low = -20.0
-        q = unrotated_maps(out.float() - low, r, h, w) + low
-        return q.view(b, r, h, w), features
+        low = self.OUTSIDE_LOGIT
+        q = unrotated_maps(out.float() - low, self.rotations, h, w) + low
+        return q.view(b, self.rotations, h, w), features
+
+    def window_maps(self, color: Tensor, depth: Tensor, target_xy: Tensor, origin: Tensor,
+                    size: int) -> tuple[Tensor, Tensor]:
+        """Q_g (B, R, size, size) on square windows of the map, top-left pixels `origin` (B, 2)
+        = (u, v) (past the map's edge, its edge repeated), and rotation 0's features: the
+        views turned back only where the windows are (what MTC-Net reads at a grasp pixel;
+        the whole maps' turning back, sigmoid and copies were a fifth of a throw update)."""
+        b, _, h, w = depth.shape
+        r, low = self.rotations, self.OUTSIDE_LOGIT
+        out, features = self.view_logits(color, depth, target_xy)
+        out = out.float() - low
+        back = rotation_grids(r, h, w, inverse=True, device=out.device)
+        steps = torch.arange(size, device=out.device)
+        windows = []
+        for i, (u, v) in enumerate(origin.tolist()):
+            if 0 <= v <= h - size and 0 <= u <= w - size:
+                grid = back[:, v:v + size, u:u + size]
+            else:
+                grid = back[:, (v + steps).clamp(0, h - 1)][:, :, (u + steps).clamp(0, w - 1)]
+            windows.append(F.grid_sample(out[i * r:(i + 1) * r], grid, mode="bilinear", padding_mode="zeros",
+                                         align_corners=False)[:, 0])
+        return self.q_max * torch.sigmoid(torch.stack(windows) + low), features
 
     def forward(self, color: Tensor, depth: Tensor, target_xy: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """(Q_g (B, R, H, W), image features G_u (B, F, h, w), G_p None)."""

@@ -32,9 +32,9 @@ DRAG_SCALE = 1.0  # 1/s: a typical k / m (the seen set's 0.1-5), the drag shortc
 def cell_grid(x: Tensor, grid: int, origin: Tensor | None = None, width: int | None = None) -> Tensor:
     """x (B, C, n, n) spread over a `grid`-cell grid as adaptive average pooling spreads it
     (for grid a multiple of n, each cell the one input cell it lies in), or only the windows
-    `width` cells wide at `origin` (B, 2) = (column, row) of that grid: the same values without
-    the whole grid (on a CPU, bfloat16 adaptive pooling of ARE-Net's 1,024 channels took 36 ms
-    a throw batch)."""
+    `width` cells wide at `origin` (B, 2) = (column, row) of that grid (`MTCNet.crop`: a window
+    may reach past the grid): the same values without the whole grid (on a CPU, bfloat16
+    adaptive pooling of ARE-Net's 1,024 channels took 36 ms a throw batch)."""
     side = x.shape[-1]
     if grid % side or x.shape[-2] != side:
         full = F.adaptive_avg_pool2d(x, (grid, grid))
@@ -42,8 +42,7 @@ def cell_grid(x: Tensor, grid: int, origin: Tensor | None = None, width: int | N
     index = torch.arange(grid, device=x.device) // (grid // side)
     if origin is None:
         return x[:, :, index][:, :, :, index]
-    return torch.stack([x[i][:, index[r:r + width]][:, :, index[c:c + width]]
-                        for i, (c, r) in enumerate(origin.tolist())])
+    return MTCNet.crop(x, origin, width, cells=index)
 
 
 class PositionEncoder(nn.Module):
@@ -224,10 +223,9 @@ class MTCNet(nn.Module):
         return self.image_encoder(color, depth), self.position_encoder(target_xy)
 
     # The reach of one Q_t pixel, in cells of the fusion grid: the decoder reads +-2 cells of
-    # its input, the affordance encoder's 3 x 3 and the fusion's three 3 x 3 convolutions one
-    # more each, and each window keeps one more against its own edge (where its upsampling
-    # clamps). Measured on random weights: reaches of 2 and 6 give the whole map's values,
-    # 2 and 5 do not (tests/test_cgtl.py::test_mtc_net_read_at_pixels_gives_its_full_map_there).
+    # its input, and one more against its window's edge (where its upsampling clamps); the
+    # affordance encoder's 3 x 3 and the fusion's three 3 x 3 convolutions one more each.
+    # Measured on random weights: tests/test_cgtl.py::test_mtc_net_read_at_pixels_gives_its_full_map_there.
     DECODER_REACH = 3
     FUSION_REACH = DECODER_REACH + 4
 
@@ -235,38 +233,72 @@ class MTCNet(nn.Module):
     def read_windows(at: Tensor, grid: int, size: int, reach: int) -> Tensor | None:
         """Top-left cells (B, 2) = (column, row) of the (2 reach + 1)-cell windows of a `grid`
         wide feature grid around map pixels `at` (B, 2) of a `size` wide map, kept inside the
-        grid (at its edge the window's edge is the grid's: the same zero padding); None when
-        the window would be the whole grid."""
+        grid (at its edge the window's edge is the grid's: the same clamped upsampling); None
+        when the window would be the whole grid."""
         width = 2 * reach + 1
         if width >= grid:
             return None
         centre = torch.round((at.float() + 0.5) * (grid / size) - 0.5).long()
         return (centre - reach).clamp(0, grid - width)
 
-    @staticmethod
-    def crop(x: Tensor, origin: Tensor, width: int, scale: int = 1) -> Tensor:
-        """Windows (B, C, width*scale, width*scale) of x at `origin` (B, 2) cells of `scale` pixels."""
-        return torch.stack([x[i, :, r * scale:(r + width) * scale, c * scale:(c + width) * scale]
-                            for i, (c, r) in enumerate(origin.tolist())])
+    def fusion_windows(self, at: Tensor, grid: int) -> Tensor | None:
+        """Top-left cells (B, 2) of the windows the fusion layers read for Q_t at pixels `at`:
+        the decoder's window (`read_windows`, inside the grid) and `FUSION_REACH - DECODER_REACH`
+        cells around it, which may lie past the grid's edge (`forward` masks them: the zero
+        padding of the whole grid's convolutions). None where Q_t needs the whole grid."""
+        inner = self.read_windows(at, grid, self.cfg.image_size, self.DECODER_REACH)
+        return None if inner is None else inner - (self.FUSION_REACH - self.DECODER_REACH)
 
-    def grasp_windows(self, g_u: Tensor, g_p: Tensor | None, q_g: Tensor | None, at: Tensor) -> dict | None:
+    @staticmethod
+    def crop(x: Tensor, origin: Tensor, width: int, scale: int = 1, cells: Tensor | None = None) -> Tensor:
+        """Windows (B, C, width*scale, width*scale) of x at `origin` (B, 2) cells of `scale`
+        pixels; past x's edge they repeat its edge (values a caller masks). `cells` (n,): the
+        rows (and columns) of x each of n grid cells reads (`cell_grid`; default the cell itself)."""
+        n = x.shape[-1] // scale if cells is None else len(cells)
+        steps = torch.arange(width * scale, device=x.device)
+        out = []
+        for i, (c, r) in enumerate(origin.tolist()):
+            rows = (r * scale + steps).clamp(0, n * scale - 1)
+            cols = (c * scale + steps).clamp(0, n * scale - 1)
+            if cells is not None:
+                rows, cols = cells[rows], cells[cols]
+            if 0 <= r and r + width <= n and 0 <= c and c + width <= n and cells is None:  # (a plain slice)
+                out.append(x[i, :, r * scale:(r + width) * scale, c * scale:(c + width) * scale])
+            else:
+                out.append(x[i][:, rows][:, :, cols])
+        return torch.stack(out)
+
+    @staticmethod
+    def inside(origin: Tensor, width: int, grid: int, dtype) -> Tensor:
+        """(B, 1, width, width): 1 at the window cells that lie inside the grid, 0 past its edge."""
+        steps = torch.arange(width, device=origin.device)
+        rows = ((origin[:, 1:2] + steps) >= 0) & ((origin[:, 1:2] + steps) < grid)  # (B, width)
+        cols = ((origin[:, 0:1] + steps) >= 0) & ((origin[:, 0:1] + steps) < grid)
+        return (rows[:, :, None] & cols[:, None, :]).to(dtype)[:, None]
+
+    def grasp_windows(self, g_u: Tensor, g_p: Tensor | None, q_g: Tensor | None, at: Tensor,
+                      window: Tensor | None = None) -> dict | None:
         """G-Net's outputs (whole maps) cut to the windows that Q_t at pixels `at` (B, 2) reads,
         what `forward(windows=...)` takes in their place: a frozen G-Net's, computed once a
-        throw rather than once a sample. None where Q_t there needs the whole maps."""
+        throw rather than once a sample. None where Q_t there needs the whole maps. Given the
+        `window` (`fusion_windows`), q_g may be its windows already (`RotatedGraspNet.window_maps`)."""
         grid = g_u.shape[-1]
-        if g_u.shape[-2] != grid or (self.cfg.mtc_uses_grasp_affordance and q_g.shape[-1] != 8 * grid):
+        width = 2 * self.FUSION_REACH + 1
+        q_g_cut = window is not None and q_g is not None and q_g.shape[-1] == 8 * width
+        if g_u.shape[-2] != grid or (self.cfg.mtc_uses_grasp_affordance and not q_g_cut
+                                     and q_g.shape[-1] != 8 * grid):
             return None
-        window = self.read_windows(at, grid, self.cfg.image_size, self.FUSION_REACH)
+        if window is None:
+            window = self.fusion_windows(at, grid)
         if window is None:
             return None
-        width = 2 * self.FUSION_REACH + 1
         out = {"window": window, "grid": torch.full((len(at),), grid, dtype=torch.long)}
         if self.cfg.shared_encoders:  # CGTL-I computes its own features in every pass
             out["g_u"] = self.crop(g_u, window, width)
             if g_p is not None:
                 out["g_p"] = self.crop(g_p, window, width)
         if self.cfg.mtc_uses_grasp_affordance:
-            out["q_g"] = self.crop(q_g, window, width, 8)
+            out["q_g"] = q_g if q_g_cut else self.crop(q_g, window, width, 8)
         return out
 
     def forward(self, *, color: Tensor, depth: Tensor, target_xy: Tensor, mass: Tensor,
@@ -288,31 +320,17 @@ class MTCNet(nn.Module):
             grid, window = g_u.shape[-1], None
             if at is not None and g_u.shape[-2] == grid and (
                     not self.cfg.mtc_uses_grasp_affordance or q_g.shape[-1] == 8 * grid):
-                window = self.read_windows(at, grid, size=self.cfg.image_size, reach=self.FUSION_REACH)
-        width = grid if window is None else 2 * self.FUSION_REACH + 1
+                window = self.fusion_windows(at, grid)
         parts = [g_u] if g_p is None else [g_u, g_p]
-        if window is not None and (windows is None or not self.cfg.shared_encoders):
-            parts = [self.crop(x, window, width) for x in parts]
-        if self.cfg.mtc_uses_grasp_affordance:  # (8 x 8 cells of Q_g a fusion cell)
-            if window is not None and windows is None:
-                q_g = self.crop(q_g, window, width, 8)
-            g_g = self.affordance_encoder(q_g)
-            parts.append(F.adaptive_avg_pool2d(g_g, (width, width)) if window is None else g_g)
-        if self.cfg.mtc_uses_are_features:
-            parts.append(cell_grid(k_u, grid, window, width))
-        l_feat = self.fusion(torch.cat(parts, dim=1))
-        b, _, h, w = l_feat.shape
-        tiles = [target_xy[:, :1], target_xy[:, 1:2]]
-        if self.cfg.mtc_uses_mass:
-            tiles.append(mass.reshape(-1, 1) / (2 * MASS_SCALE))
-        tiled = torch.cat(tiles, dim=1).view(b, -1, 1, 1).expand(-1, -1, h, w)
-        fused = self.fusion2(torch.cat([l_feat, tiled.to(l_feat.dtype)], dim=1))
-        if window is None:
+        if window is not None:
+            q_t = self.window_values(parts, q_g, k_u, target_xy, mass, at, window, grid,
+                                     cut=windows is None or not self.cfg.shared_encoders, cut_q_g=windows is None)
+        else:
+            if self.cfg.mtc_uses_grasp_affordance:  # (8 x 8 cells of Q_g a fusion cell)
+                parts.append(F.adaptive_avg_pool2d(self.affordance_encoder(q_g), (grid, grid)))
+            l_feat = self.fusion[3](self.fusion[2](self.fusion[1](self.first_fusion(parts, k_u, grid))))
+            fused = self.fusion2(torch.cat([l_feat, self.tiles(target_xy, mass, l_feat)], dim=1))
             q_t = self.decoder(fused, at=at)
-        else:  # the decoder on a narrower window (what its reach needs)
-            inner = self.read_windows(at, grid, self.cfg.image_size, self.DECODER_REACH)
-            fused = self.crop(fused, inner - window, 2 * self.DECODER_REACH + 1)
-            q_t = self.decoder(fused, at=at, origin=inner, grid=grid)
         if self.mass_head is not None:
             log_mass = torch.log(mass.reshape(-1, 1).float().clamp(min=1e-3) / MASS_SCALE)
             bias = self.mass_head(log_mass).float()
@@ -320,6 +338,74 @@ class MTCNet(nn.Module):
         if self.drag_head is not None:
             q_t = q_t + self.drag_bias(mass, object_k, at is None)
         return q_t
+
+    def first_fusion(self, parts: list[Tensor], k_u: Tensor | None, grid: int, origin: Tensor | None = None,
+                     width: int | None = None) -> Tensor:
+        """The fusion's 1 x 1 convolution of [parts..., ARE-Net's k_u spread over the grid's cells]
+        (or its windows at `origin`), as a sum of one convolution a part: no concatenated copy,
+        and no input gradient for the frozen parts. k_u (1,024 channels) is convolved on its own
+        4 x 4 grid and then spread (a 1 x 1 convolution commutes with `cell_grid`): the same
+        values at a sixtieth of the cost (an update of 8 throws spent 18 ms in this layer)."""
+        conv = self.fusion[0]
+        out, start = None, 0
+        for x in parts:
+            part = F.conv2d(x, conv.weight[:, start:start + x.shape[1]])
+            out = part if out is None else out + part
+            start += x.shape[1]
+        if self.cfg.mtc_uses_are_features:
+            k = cell_grid(F.conv2d(k_u.to(out.dtype), conv.weight[:, start:], conv.bias), grid, origin, width)
+            return out + k
+        return out + conv.bias.to(out.dtype).view(1, -1, 1, 1)
+
+    def tiles(self, target_xy: Tensor, mass: Tensor, like: Tensor) -> Tensor:
+        """p_x, p_y and (maybe) m tiled over `like`'s cells, in its dtype."""
+        tiles = [target_xy[:, :1], target_xy[:, 1:2]]
+        if self.cfg.mtc_uses_mass:
+            tiles.append(mass.reshape(-1, 1) / (2 * MASS_SCALE))
+        b, _, h, w = like.shape
+        return torch.cat(tiles, dim=1).view(b, -1, 1, 1).expand(-1, -1, h, w).to(like.dtype)
+
+    def window_values(self, parts: list[Tensor], q_g: Tensor | None, k_u: Tensor | None, target_xy: Tensor,
+                      mass: Tensor, at: Tensor, window: Tensor, grid: int, cut: bool, cut_q_g: bool) -> Tensor:
+        """Q_t (B, K) at pixels `at`, from windows (`fusion_windows`) of the feature grid.
+
+        Each 3 x 3 convolution runs without padding, so each layer's window is one cell narrower
+        a side than its input's (15 cells, then 13, 11, 9 and the decoder's 7): every cell it
+        computes is one the pixel's Q_t reads (the padded convolutions of the window computed
+        15 x 15 cells a layer, half of them for nothing). Cells past the grid's edge are set to
+        zero after each layer, as the whole grid's zero padding has them: the same values."""
+        width = 2 * self.FUSION_REACH + 1
+        if cut:
+            parts = [self.crop(x, window, width) for x in parts]
+        inside = self.inside(window, width, grid, torch.float32)
+
+        def valid(conv: nn.Conv2d, x: Tensor) -> Tensor:  # the convolution on the cells its window holds
+            return F.conv2d(x, conv.weight, conv.bias, conv.stride, 0, conv.dilation)
+
+        def narrower(x: Tensor, k: int = 1) -> Tensor:
+            return x[..., k:x.shape[-2] - k, k:x.shape[-1] - k]
+
+        def masked(x: Tensor, mask: Tensor) -> Tensor:
+            return x * mask.to(x.dtype)
+
+        origin = window
+        if self.cfg.mtc_uses_grasp_affordance:  # (8 x 8 cells of Q_g a fusion cell)
+            if cut_q_g:
+                q_g = self.crop(q_g, window, width, 8)
+            first, second = self.affordance_encoder[0], self.affordance_encoder[2]
+            g_g = F.relu(valid(second, masked(F.relu(first(q_g)), inside)))
+            parts = [narrower(x) for x in parts] + [g_g]
+            inside, origin, width = narrower(inside), origin + 1, width - 2
+        x = masked(F.relu(self.first_fusion(parts, k_u, grid, origin, width)), inside)  # (1 x 1)
+        inside = narrower(inside)
+        x = masked(F.relu(valid(self.fusion[2], x)), inside)
+        x = torch.cat([x, masked(self.tiles(target_xy, mass, x), inside)], dim=1)
+        inside = narrower(inside)
+        x = masked(F.relu(valid(self.fusion2[0], x)), inside)
+        x = F.relu(valid(self.fusion2[2], x))  # (the decoder's window: inside the grid)
+        x = narrower(x, (x.shape[-1] - (2 * self.DECODER_REACH + 1)) // 2)
+        inner = self.read_windows(at, grid, self.cfg.image_size, self.DECODER_REACH)
+        return self.decoder(x, at=at, origin=inner, grid=grid)
 
     def drag_bias(self, mass: Tensor, object_k: Tensor | None, maps: bool) -> Tensor:
         """The drag shortcut's values (B, K), or (B, K, H, W) for per-pixel `object_k`."""

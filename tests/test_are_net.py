@@ -218,3 +218,23 @@ def test_the_object_k_read_at_its_pixels_is_the_whole_arc_maps_mean_there():
         at_pixels = net.object_k_from_features(k_u, mass, (224, 224), mask, pixel)
     assert float(whole.std()) > 0
     torch.testing.assert_close(at_pixels, whole, atol=1e-6, rtol=1e-5)
+
+
+@pytest.mark.parametrize("rows, cols", [((0, 127), (0, 127)), ((0, 5), (120, 127)), ((50, 70), (3, 9)),
+                                        ((127, 127), (0, 0))])
+def test_the_decoder_on_a_box_gives_the_whole_maps_values_there(rows, cols):
+    """`decoder_box` (LTR's k at the object) runs each transposed convolution on the inputs the
+    box reads: the whole decoder's values on the box, at the map's edges too."""
+    from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy
+
+    torch.manual_seed(0)
+    net = AreNetPolicy(AreNetConfig(backbone="resnet18", encoder_resolution=112)).eval()
+    with torch.no_grad():
+        for p in net.decoder.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+        fused = torch.relu(torch.randn(1, net.config.fusion_channels, 4, 4))
+        whole = net.decoder(fused)[..., rows[0]:rows[1] + 1, cols[0]:cols[1] + 1]
+        box = net.decoder_box(fused, rows, cols)
+    assert box.shape == whole.shape
+    torch.testing.assert_close(box, whole, atol=1e-6, rtol=1e-5)
+    assert float(whole.std()) > 0 or whole.numel() == 1

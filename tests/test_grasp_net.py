@@ -62,6 +62,32 @@ def test_windows_of_the_q_map_are_the_whole_maps_cut_there():
     assert float(whole.std()) > 1e-3
 
 
+@pytest.mark.parametrize("size", [79, 81, 33])
+def test_a_patch_scored_at_its_centre_alone_scores_as_the_whole_patch(size):
+    """`centre_logits` (a decision's re-ranking) computes the full-resolution layers only where
+    the centre pixel reads them: the whole forward pass's value there."""
+    from cgtl_lr.policies.cgtl.grasp_fcn import OrientedGraspFCN
+
+    torch.manual_seed(0)
+    fcn = OrientedGraspFCN(1, 16)
+    with torch.no_grad():
+        for p in fcn.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+        for m in fcn.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.normal_()
+                m.running_var.uniform_(0.5, 2.0)
+    fcn.eval()
+    x, target = torch.randn(5, 1, size, size), torch.randn(5, 2)
+    with torch.inference_mode():
+        whole = fcn(x, target)[0][:, 0, size // 2, size // 2]
+        centre = fcn.centre_logits(x, target)
+    torch.testing.assert_close(centre, whole, atol=1e-5, rtol=1e-5)
+    assert float(whole.std()) > 1e-2
+    with pytest.raises(RuntimeError, match="eval mode"):
+        fcn.train().centre_logits(x, target)
+
+
 def test_several_states_turn_back_as_each_alone():
     from cgtl_lr.policies.grasp_geometry import unrotated_maps
 

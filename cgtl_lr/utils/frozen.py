@@ -29,6 +29,7 @@ class FrozenGraph:
         self.onednn = onednn  # oneDNN Graph on a CPU (the module docstring)
         self.key = None
         self.graph = None
+        self.tensors: list[torch.Tensor] = []
         self.fused = False  # whether the graph runs through oneDNN Graph
 
     def __deepcopy__(self, memo):  # a copied (or pickled) module traces its own graph
@@ -38,14 +39,21 @@ class FrozenGraph:
         return _none, ()
 
     def _key(self, inputs) -> tuple:
-        tensors = list(itertools.chain(self.module.parameters(), self.module.buffers()))
+        # the module's tensors, collected when it was traced (walking its modules every call
+        # took 2 ms of a decision); a weight loaded or moved changes their versions or storage
+        tensors = self.tensors if self.graph is not None else self._collect()
         return (tuple([t._version for t in tensors]), tuple([t.data_ptr() for t in tensors]),
                 tuple((x.shape, x.dtype, x.device, x.is_contiguous(memory_format=torch.channels_last))
                       for x in inputs))
 
+    def _collect(self) -> list[torch.Tensor]:
+        return list(itertools.chain(self.module.parameters(), self.module.buffers()))
+
     def __call__(self, *inputs: torch.Tensor) -> torch.Tensor:
         key = self._key(inputs)
         if key != self.key:
+            self.tensors = self._collect()
+            key = self._key(inputs)
             wrapper = _Eager(self.forward)
             with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # (the trace fixes the input's shape: it is in the key)

@@ -132,23 +132,56 @@ class AreNetPolicy(PreTrainedPolicy):
     def object_k_from_features(self, k_u: Tensor, mass: Tensor, size, mask: Tensor | None = None,
                                pixel: Tensor | None = None) -> Tensor:
         """`object_k` of the ARC-map of `arc_map_from_features`, computed at the object's pixels
-        only: the decoder's logits bilinearly read there, as the map's upsampling reads them
-        (a decision needs one object's k, not 224 x 224 of them)."""
-        logits = self.logits_from_features(k_u, mass)
+        only: the decoder's logits bilinearly read there, as the map's upsampling reads them,
+        and the decoder itself run only on the box of its output those reads need (a decision
+        needs one object's k, not 224 x 224 of them: 1.2 ms against 3.6 for the whole map)."""
+        k_m = (mass.reshape(-1, 1, 1, 1) / self.config.mass_scale).expand(-1, 1, *k_u.shape[-2:])
+        fused = self.fusion(torch.cat([k_u, k_m.to(k_u.dtype)], dim=1))
         h, w = size
         weights = self.object_weights((len(k_u), 1, h, w), mask, pixel)
-        out = torch.zeros(len(k_u), device=logits.device)
+        side = fused.shape[-1] * 2 ** sum(isinstance(m, nn.ConvTranspose2d) for m in self.decoder)  # its output
+        out = torch.zeros(len(k_u), device=fused.device)
         for i in range(len(k_u)):
             vv, uu = torch.nonzero(weights[i, 0], as_tuple=True)
-            if logits.shape[-2:] == (h, w):
-                values = logits[i, 0, vv, uu]
-            else:  # F.interpolate's bilinear (align_corners False) source point, as grid_sample reads it
-                grid = torch.stack([(2 * uu.float() + 1) / w - 1, (2 * vv.float() + 1) / h - 1], dim=-1)
-                values = F.grid_sample(logits[i:i + 1], grid.view(1, 1, -1, 2), mode="bilinear",
-                                       padding_mode="border", align_corners=False).view(-1)
+            # F.interpolate's bilinear (align_corners False) source points, clamped to the map as
+            # grid_sample's border padding clamps them (their cells: floor and floor + 1)
+            su = ((uu.double() + 0.5) * (side / w) - 0.5).clamp(0, side - 1)
+            sv = ((vv.double() + 0.5) * (side / h) - 0.5).clamp(0, side - 1)
+            rows = (int(sv.min().floor()), min(side - 1, int(sv.max().floor()) + 1))
+            cols = (int(su.min().floor()), min(side - 1, int(su.max().floor()) + 1))
+            logits = self.decoder_box(fused[i:i + 1], rows, cols).float()
+            if self.mass_head is not None:
+                logits = logits + self.mass_head(mass.reshape(-1, 1)[i:i + 1] / self.config.mass_scale).view(1, 1, 1, 1)
+            bh, bw = logits.shape[-2:]
+            grid = torch.stack([(2 * (su - cols[0]) + 1) / bw - 1, (2 * (sv - rows[0]) + 1) / bh - 1], dim=-1)
+            values = F.grid_sample(logits, grid.float().view(1, 1, -1, 2), mode="bilinear", padding_mode="border",
+                                   align_corners=False).view(-1)
             k = self.config.k_max * torch.sigmoid(values)
             out[i] = (k * weights[i, 0, vv, uu]).sum() / weights[i, 0, vv, uu].sum().clamp(min=1.0)
         return out
+
+    def decoder_box(self, x: Tensor, rows: tuple[int, int], cols: tuple[int, int]) -> Tensor:
+        """The decoder's output (1, 1, ...) on the box rows[0]..rows[1] x cols[0]..cols[1] of its
+        whole map, from its input x (1, C, n, n): each transposed convolution (kernel 4, stride 2,
+        padding 1: output o reads inputs (o - 2) / 2 .. (o + 1) / 2) computed on the inputs its
+        part of the box reads, without padding; the same values as the whole map's there."""
+        layers = [m for m in self.decoder if isinstance(m, nn.ConvTranspose2d)]
+        boxes = [(rows, cols)]  # the output box of each layer, last first
+        for j in reversed(range(len(layers))):
+            n_in = x.shape[-1] * 2 ** j  # layer j's input side
+            (a, b), (c, d) = boxes[-1]
+            boxes.append(((max(0, -(-(a - 2) // 2)), min(n_in - 1, (b + 1) // 2)),
+                          (max(0, -(-(c - 2) // 2)), min(n_in - 1, (d + 1) // 2))))
+        boxes.reverse()  # boxes[j]: layer j's input box; boxes[j + 1]: its output box
+        (r0, r1), (c0, c1) = boxes[0]
+        x = x[..., r0:r1 + 1, c0:c1 + 1]
+        for j, layer in enumerate(layers):
+            (ir, _), (ic, _) = boxes[j]
+            (orow, orow1), (ocol, ocol1) = boxes[j + 1]
+            y = F.relu(F.conv_transpose2d(x, layer.weight, layer.bias, stride=2, padding=0))
+            # without padding, output o_full = 2 i - 1 + k: the crop's first output is 2 i0 - 1
+            x = y[..., orow - (2 * ir - 1):orow1 - (2 * ir - 1) + 1, ocol - (2 * ic - 1):ocol1 - (2 * ic - 1) + 1]
+        return self.decoder[-1](x)
 
     # ------------------------------------------------------------------ lerobot API
     def get_optim_params(self) -> dict:

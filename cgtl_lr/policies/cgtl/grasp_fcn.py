@@ -50,7 +50,8 @@ class ConvBNReLU(nn.Sequential):
     concatenated copy (on a CPU a concatenation of NHWC tensors and, in training, the backward
     of the upsampling before it took 2x the time; tests/test_grasp_net.py)."""
 
-    def forward(self, *inputs: Tensor) -> Tensor:
+    def forward(self, *inputs: Tensor, padding=None) -> Tensor:
+        """`padding` overrides the convolution's (0: only the outputs the inputs hold whole)."""
         conv, bn = self[0], self[1]
         if self.training or (torch.is_grad_enabled() and conv.weight.requires_grad):
             weight, bias = conv.weight, conv.bias  # (folded weights would carry no gradient)
@@ -60,7 +61,7 @@ class ConvBNReLU(nn.Sequential):
         out, start = None, 0
         for x in inputs:
             part = F.conv2d(x, weight[:, start:start + x.shape[1]], bias if start == 0 else None, conv.stride,
-                            conv.padding, conv.dilation)
+                            conv.padding if padding is None else padding, conv.dilation)
             out = part if out is None else (out + part if torch.is_grad_enabled() else out.add_(part))
             start += x.shape[1]
         return F.relu(out if bn is None else self.normalised(bn, out), inplace=True)
@@ -133,6 +134,48 @@ class OrientedGraspFCN(nn.Module):
         y = self.up(y, h)  # (the convolution of their concatenation: ConvBNReLU)
         y = F.interpolate(y, size=s.shape[-2:], mode="bilinear", align_corners=False)
         return self.head(self.fine(y, s)), z
+
+    def centre_logits(self, x: Tensor, target_xy: Tensor) -> Tensor:
+        """forward's logit at the centre pixel of each odd-sized input (B,), in eval mode: the
+        full-resolution layers (two thirds of a pass) computed only at the pixels the centre
+        reads; the same value. A grasp patch's score needs its centre alone."""
+        if self.training:
+            raise RuntimeError("centre_logits: eval mode only (batch statistics need every pixel)")
+        s = self.stem(x)
+        h = self.halfres(s)
+        z = self.fuse(self.quarterres(h) + self.target(target_xy)[:, :, None, None])
+        c = x.shape[-1] // 2
+        fine_in = torch.arange(c - 1, c + 2, device=x.device)  # the fine 3 x 3 convolution's inputs
+        i0, i1, _ = bilinear_sources(h.shape[-1], s.shape[-1], fine_in)
+        a, b = int(i0.min()), int(i1.max())  # rows (and columns) of `up`'s output those read
+        up_in = torch.arange(a - 1, b + 2, device=x.device)
+        if a < 1 or b + 2 > h.shape[-1]:  # (a patch too small for the shortcut)
+            return self.forward(x, target_xy)[0][:, 0, c, c].float()
+        y = self.up(bilinear_at(z, z.shape[-1], h.shape[-1], up_in), h[..., a - 1:b + 2, a - 1:b + 2],
+                    padding=0)  # rows a..b
+        y = bilinear_at(y, h.shape[-1], s.shape[-1], fine_in, offset=a)
+        out = self.head(self.fine(y, s[..., c - 1:c + 2, c - 1:c + 2], padding=0))
+        return out[:, 0, 0, 0].float()
+
+
+def bilinear_sources(size_in: int, size_out: int, dst: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """The two source indices and the second one's weight of output positions `dst` of
+    `F.interpolate(..., size=size_out, mode="bilinear", align_corners=False)` along one axis."""
+    src = ((dst.double() + 0.5) * (size_in / size_out) - 0.5).clamp(min=0.0)
+    i0 = src.floor().long().clamp(max=size_in - 1)
+    i1 = (i0 + 1).clamp(max=size_in - 1)
+    return i0, i1, (src - i0.double()).float()
+
+
+def bilinear_at(x: Tensor, size_in: int, size_out: int, dst: Tensor, offset: int = 0) -> Tensor:
+    """F.interpolate(x_full, size_out) (bilinear, align_corners False) of a square x_full
+    `size_in` wide, at rows and columns `dst` (the same on both axes), where x holds x_full's
+    rows and columns from `offset` on."""
+    i0, i1, w1 = bilinear_sources(size_in, size_out, dst)
+    i0, i1 = i0 - offset, i1 - offset
+    w1 = w1.to(x.dtype)
+    rows = x[..., i0, :] * (1 - w1)[:, None] + x[..., i1, :] * w1[:, None]
+    return rows[..., i0] * (1 - w1) + rows[..., i1] * w1
 
 
 class RotatedGraspNet(nn.Module):
@@ -251,6 +294,8 @@ class RotatedGraspNet(nn.Module):
             theta[:, :, 1] = theta[:, :, 1] * torch.where(mirror, -1.0, 1.0)[:, None]
         grid = F.affine_grid(theta, (len(angle), 1, self.patch, self.patch), align_corners=False)
         crops = self.resample(self.inputs(color, depth), grid)
+        if not self.training and not torch.is_grad_enabled():  # (a decision's re-ranking)
+            return self.fcn.centre_logits(crops, target_xy)
         out, _ = self.fcn(crops, target_xy)
         c = self.patch // 2
         return out[:, 0, c, c].float()

@@ -50,13 +50,15 @@ def gaussian_kernel1d(sigma: float, device=None, dtype=torch.float32) -> Tensor:
     return w / w.sum()
 
 
-BLOCK_BYTES = 600_000  # maps a block of the blur holds: its passes stay in a CPU's L2 cache
+# Bytes of maps a block of the blur holds. The 18 maps of a bin at 224 px (3.6 MB): on the 2-vCPU
+# Xeon 3 at a time took 2.2 ms against 3.3 at once; on the 2-vCPU AMD EPYC (2026-12-24, alternated
+# in one process) all at once 1.4 ms against 2.9 three at a time. The project's machines are EPYCs now.
+BLOCK_BYTES = 4_000_000
 
 
 def gaussian_blur2d(x: Tensor, sigma: float) -> Tensor:
     """x (N, H, W) blurred by a Gaussian of `sigma` pixels, reflecting at the borders (as
-    torchvision's `gaussian_blur` with kernel size 2 ceil(2 sigma) + 1). A few maps at a time:
-    the 18 maps of a bin at 224 px at once took 3.3 ms on 2 cores, 3 at a time 2.2 ms."""
+    torchvision's `gaussian_blur` with kernel size 2 ceil(2 sigma) + 1), `BLOCK_BYTES` of maps at a time."""
     w = gaussian_kernel1d(sigma, dtype=torch.float64).tolist()
     r = len(w) // 2
     h, wd = x.shape[-2:]

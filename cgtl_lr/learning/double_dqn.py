@@ -250,8 +250,8 @@ class DoubleDQN(RLAlgorithm):
         color, depth, target = state[S.COLOR], state[S.DEPTH], state[S.TARGET][:, :2]
         q_g = g_u = g_p = None
         with torch.no_grad():
-            if windows is None and pixels is not None:  # G-Net's outputs where Q_t at the pixels reads them
-                windows = self.grasp_windows(state, pixels)
+            if windows is None and pixels is not None and hasattr(p.gnet, "window_maps"):
+                windows = self.grasp_windows(state, pixels)  # G-Net's outputs where Q_t at the pixels reads them
             if windows is None:
                 q_g, g_u, g_p = self.grasp_outputs(state)
             k_u = None

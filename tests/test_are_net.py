@@ -7,8 +7,10 @@ import pytest
 import torch
 
 from cgtl_lr.datasets import schema as S
+from cgtl_lr.datasets.loading import Attempts
 from cgtl_lr.learning.are_net import (AreNetTrainConfig, DatasetRef, evaluate_are_net, k_labels,
-                                      labelled_attempts, landing_errors, train_are_net)
+                                      labelled_attempts, landing_errors, object_level_errors,
+                                      throw_labels_of, train_are_net)
 from cgtl_lr.physics import drag_coefficient
 from cgtl_lr.policies.are_net import AreNetConfig, AreNetPolicy, masked_smooth_l1
 
@@ -79,6 +81,33 @@ def test_k_labels_explain_the_recorded_throws(tiny_dataset):
     assert np.allclose(landing_errors(labels, attempts), 0.0, atol=1e-6)
     k, _ = k_labels(attempts)
     assert np.allclose(k, labels)
+
+
+def test_touch_downs_beside_the_throw_line_are_not_labelled(tiny_dataset):
+    attempts, labels, info = labelled_attempts(tiny_dataset[0], with_images=False)
+    lateral = throw_labels_of(attempts).lateral_error
+    cut = float(np.median(np.abs(lateral)))  # about half of them lie farther beside the line
+    kept, kept_labels, kept_info = labelled_attempts(tiny_dataset[0], with_images=False, max_lateral=cut)
+    beside = int(np.sum(np.abs(lateral) > cut))
+    assert beside >= 1 and kept_info["labelled"] == info["labelled"] - beside
+    assert kept_info["reasons"][f"BESIDE_THE_THROW_LINE_BY_OVER_{cut:g}_M"] == beside
+    assert kept_info["labelled"] + kept_info["excluded"] == kept_info["thrown_and_seen"]
+    # the throws kept keep their labels
+    assert np.allclose(kept_labels, labels[np.abs(lateral) <= cut])
+    assert set(kept.index) == set(attempts.index[np.abs(lateral) <= cut])
+
+
+def test_object_level_errors_measure_the_distance_to_each_objects_label():
+    ids = np.array([0, 0, 0, 1, 1, 1, 0, 1])
+    labels = np.array([0.01, 0.02, 0.03, 0.07, 0.08, 0.09, 0.02, 0.08])
+    attempts = Attempts(np.arange(8), {"sim.object_id": ids[:, None]}, {})
+    train, test = np.arange(6), np.array([6, 7])
+    exact = object_level_errors(attempts, labels, train, test, np.array([0.02, 0.08]))
+    assert exact == {"test_throws": 2, "median_error": 0.0, "median_error_of_the_median_label": pytest.approx(0.03)}
+    swapped = object_level_errors(attempts, labels, train, test, np.array([0.08, 0.02]))
+    assert swapped["median_error"] == pytest.approx(0.06)
+    no_ids = Attempts(np.arange(8), {}, {})  # a real robot's data
+    assert object_level_errors(no_ids, labels, train, test, np.array([0.02, 0.08])) is None
 
 
 def test_a_few_training_steps_lower_the_loss_and_checkpoint(tiny_dataset, tmp_path):

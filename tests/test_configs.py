@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 import cgtl_lr.policies.are_net  # noqa: F401  (registers the policy config types)
-from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline
+from cgtl_lr.learning.cgtl_training import AreNetFirstConfig, CGTLTrainPipeline
 from cgtl_lr.paths import config_root
 from cgtl_lr.policies.cgtl import METHOD_CONFIGS
 from cgtl_lr.recorders.config import RecordConfig
@@ -123,7 +123,7 @@ def test_setting_one_nested_field_keeps_the_others():
         "--online.scene.objects=unseen", "--are_net.batch_size=4"])
     assert cfg.policy.reward.distance_scale == 0.1 and not cfg.policy.reward.include_throw
     assert cfg.online.scene.objects == "unseen" and cfg.online.scene.num_objects == 6
-    assert cfg.are_net.batch_size == 4 and cfg.are_net.steps == 300
+    assert cfg.are_net.batch_size == 4 and cfg.are_net.steps == AreNetFirstConfig().steps
 
 
 # ----------------------------------------------------------------------------- the method switch

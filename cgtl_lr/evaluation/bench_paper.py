@@ -46,7 +46,7 @@ ALL_METHODS = TABLE_I_III_METHODS + [m for m in ABLATION_METHODS if m not in TAB
 # (from its group's G-Net); `online_attempts`: each method's online attempts (both agents).
 PRESETS = {
     # 2-core CPU, under 2 hours (README, "The paper's experiments"): the fcn G-Net, ARE-Net's
-    # 300 steps on sim_seen, the CGTL recipe's 1,600 offline grasp updates once per grasp
+    # 900 steps on sim_seen, the CGTL recipe's 1,600 offline grasp updates once per grasp
     # reward, then 200 throw updates and 100 online attempts a method.
     "reduced": {"grasp_offline_steps": 1600, "offline_steps": 200, "online_attempts": 100},
     # The paper's budget (III-D): >= 1,000 ARE-Net samples, 2,000 training attempts, ResNet-50.

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -91,22 +92,32 @@ def throw_labels_of(attempts: Attempts, max_k: float = PLAUSIBLE_K_MAX) -> Throw
                         lever_offset=offset, lever_velocity=velocity)
 
 
-def k_labels(attempts: Attempts, max_k: float = PLAUSIBLE_K_MAX) -> tuple[np.ndarray, dict]:
-    """k-bar of every attempt (NaN where none explains the throw) and the reasons' counts."""
+def k_labels(attempts: Attempts, max_k: float = PLAUSIBLE_K_MAX,
+             max_lateral: float = math.inf) -> tuple[np.ndarray, dict]:
+    """k-bar of every attempt (NaN where none explains the throw, or where the touch-down lies
+    more than `max_lateral` [m] beside the throw line) and the reasons' counts."""
     labels = throw_labels_of(attempts, max_k)
     counts = {NoSolution(int(r)).name: int((labels.reason == r).sum()) for r in np.unique(labels.reason)}
     implausible = int(np.sum((labels.reason == NoSolution.OK) & ~np.isfinite(labels.k_bar)))
     if implausible:
         counts["OK"] -= implausible
         counts[f"ABOVE_{max_k:g}_N_S_PER_M"] = implausible
-    return labels.k_bar, {k: v for k, v in counts.items() if v}
+    k = labels.k_bar
+    with np.errstate(invalid="ignore"):
+        beside = np.isfinite(k) & ~(np.abs(labels.lateral_error) <= max_lateral)
+    if beside.any():
+        counts["OK"] -= int(beside.sum())
+        counts[f"BESIDE_THE_THROW_LINE_BY_OVER_{max_lateral:g}_M"] = int(beside.sum())
+        k = np.where(beside, np.nan, k)
+    return k, {k: v for k, v in counts.items() if v}
 
 
-def labelled_attempts(root: str | Path, with_images: bool = True,
-                      max_k: float = PLAUSIBLE_K_MAX) -> tuple[Attempts, np.ndarray, dict]:
+def labelled_attempts(root: str | Path, with_images: bool = True, max_k: float = PLAUSIBLE_K_MAX,
+                      max_lateral: float = math.inf) -> tuple[Attempts, np.ndarray, dict]:
     """Thrown attempts with a detected touch-down and a finite k-bar up to `max_k` (images
-    decoded if asked). A k-bar beyond `max_k` N s/m (2.5x the paper's largest) means the
-    point seen is not where the free flight ended; such attempts are left out and counted.
+    decoded if asked). A k-bar beyond `max_k` N s/m (2.5x the paper's largest), or a
+    touch-down more than `max_lateral` m beside the throw line, means the point seen is not
+    where the planned free flight ended; such attempts are left out and counted.
     A dataset without touch-downs is labelled from the resting place (biased: objects bounce
     and slide after they land)."""
     touchdowns = _has_feature(root, S.TOUCHDOWN_POSITION)
@@ -123,7 +134,7 @@ def labelled_attempts(root: str | Path, with_images: bool = True,
     attempts = load_attempts(root, LABEL_COLUMNS + (TOUCHDOWN_COLUMNS if touchdowns else []) + lever_cols + sim_cols,
                              videos=[S.COLOR, S.DEPTH] if with_images else [],
                              images=[S.GRASP_MASK] if with_images else [], where=thrown_and_seen)
-    k, counts = k_labels(attempts, max_k)
+    k, counts = k_labels(attempts, max_k, max_lateral)
     keep = np.isfinite(k)
     info = {"thrown_and_seen": int(len(attempts)), "labelled": int(keep.sum()),
             "excluded": int((~keep).sum()), "reasons": counts,
@@ -163,6 +174,11 @@ class AreNetTrainConfig:
     log_every: int = 25
     save_every: int = 500
     augment: bool = True  # random quarter turns and mirror images of each batch (k is pose-free)
+    # m: throws whose touch-down lies farther than this beside the throw line are not labelled
+    # (inf: every throw). The cell aims sideways within 1 cm (README, "Which way the throws
+    # went"), so such a touch-down is a misdetection or a release that went wrong, and its
+    # k-bar, solved in the throw's plane, says nothing about the object's drag.
+    max_lateral_error: float = math.inf
     progress: bool = True
 
 
@@ -184,6 +200,24 @@ def evaluate_k(policy, attempts: Attempts, labels: np.ndarray, rows: np.ndarray,
     return np.concatenate(out) if out else np.zeros(0)
 
 
+def object_level_errors(attempts: Attempts, labels: np.ndarray, train_rows: np.ndarray, test_rows: np.ndarray,
+                        predicted: np.ndarray) -> dict | None:
+    """How far ARE-Net's k of the test throws lies from their object's k, taken as the median
+    training label of that object, against the same for the median of all training labels;
+    None without the simulator's object identities (a real robot's data). One throw's k-bar
+    scatters about its object's k by more than the objects' ks differ (README, ARE-Net), so
+    the test MSE against single labels hardly tells whether ARE-Net tells objects apart."""
+    if "sim.object_id" not in attempts.columns or not len(test_rows):
+        return None
+    ids = attempts.column("sim.object_id").reshape(-1).astype(int)
+    medians = {i: float(np.median(labels[train_rows][ids[train_rows] == i])) for i in np.unique(ids[train_rows])}
+    known = np.array([ids[r] in medians for r in test_rows])
+    target = np.array([medians[ids[r]] for r in test_rows[known]])
+    return {"test_throws": int(known.sum()),
+            "median_error": float(np.median(np.abs(predicted[known] - target))),
+            "median_error_of_the_median_label": float(np.median(np.abs(np.median(labels[train_rows]) - target)))}
+
+
 def train_are_net(cfg: AreNetTrainConfig, policy_cfg, processes: Processes | None = None) -> dict:
     from tqdm.auto import tqdm
 
@@ -198,7 +232,7 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg, processes: Processes | Non
     out.mkdir(parents=True, exist_ok=True)
     root = cfg.dataset.resolved_root()
     start = time.perf_counter()
-    attempts, labels, info = labelled_attempts(root, max_k=policy_cfg.k_max)
+    attempts, labels, info = labelled_attempts(root, max_k=policy_cfg.k_max, max_lateral=cfg.max_lateral_error)
     logger.info("k-bar labels: %d thrown attempts with a detected landing, %d labelled, %d "
                 "excluded (%s)", info["thrown_and_seen"], info["labelled"], info["excluded"], info["reasons"])
     if main:
@@ -258,6 +292,7 @@ def train_are_net(cfg: AreNetTrainConfig, policy_cfg, processes: Processes | Non
         "train_attempts": int(len(train_rows)), "test_attempts": int(len(test_rows)),
         "test_index": attempts.index[test_rows].astype(int).tolist(),
         "test_k_mse": test_mse, "test_k_mse_of_the_mean_label": baseline,
+        "test_k_to_object": object_level_errors(attempts, labels, train_rows, test_rows, predicted),
         "seconds": time.perf_counter() - start,
         "command": " ".join(["cgtl-train", *sys.argv[1:]]) if Path(sys.argv[0]).name == "cgtl-train" else None,
         "encoder_resolution": policy_cfg.encoder_resolution, "backbone": policy_cfg.backbone,

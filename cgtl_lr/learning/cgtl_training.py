@@ -77,10 +77,7 @@ class OnlineSceneConfig(SceneConfig):
 class AreNetFirstConfig(AreNetTrainConfig):
     """The ARE-Net trained on the offline data first, when policy.are_net_path is not given."""
 
-    # 900, not 300: on sim_seen, 300 steps left ARE-Net's k of a held-out throw a median 0.0076
-    # N s/m from its object's median label (900: 0.0028), and LTR hit 77.8 % of 90 replayed
-    # grasps against 86.7 % (true k: 88.9 %; README, "ARE-Net's k per object", 2026-12-24)
-    steps: int = 900
+    steps: int = 900  # 300 underfitted (README, "ARE-Net's k per object": LTR 77.8 -> 86.7 %)
 
 
 @dataclass

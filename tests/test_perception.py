@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from cgtl_lr.sim.perception import PinholeCamera, detect_landing, detect_touchdown, follow_to_rest
+from cgtl_lr.sim.config import ThrowConfig
+from cgtl_lr.sim.perception import (PinholeCamera, TouchdownDetection, detect_landing, detect_touchdown,
+                                    follow_to_rest)
+from cgtl_lr.sim.throw import landing_search
 
 CAMERA = PinholeCamera(position=np.array([0.0, 0.7, 0.8]), fovy_deg=30.0, width=224, height=224)
 FLOOR = 1.1  # distance from the camera to the box floor [m]
@@ -46,6 +49,30 @@ def test_the_landing_is_the_region_where_the_object_was_last_seen_not_the_larges
     gone = detect_landing(before, after, distance, CAMERA, near=_world(5, 5))
     assert not gone.detected
 
+
+
+def test_a_throw_whose_touch_down_was_not_seen_gets_the_largest_changed_region_unless_told_not_to():
+    before, after, distance = _scene(landed_at=(60, 150), knocked_at=(150, 80))
+    unseen = TouchdownDetection(False, np.full(3, np.nan), float("nan"), 12)
+    seen = TouchdownDetection(True, _world(60, 150), 0.2, 12)
+
+    def follow():
+        return _world(62, 148)
+
+    assert np.allclose(landing_search(ThrowConfig(), seen, follow), _world(62, 148))  # followed
+    assert landing_search(ThrowConfig(landing_follow=False), seen, follow) is None  # the paper's
+    fallback = landing_search(ThrowConfig(), unseen, follow)
+    assert fallback is None  # (the default) the largest changed region
+    largest = detect_landing(before, after, distance, CAMERA, near=fallback, before_distance=distance)
+    assert largest.detected and largest.pixel[0] > 130
+    strict = landing_search(ThrowConfig(landing_fallback=False), unseen, follow)
+    assert not detect_landing(before, after, distance, CAMERA, near=strict, before_distance=distance).detected
+    # a dark object on the dark floor: only the depth changed, and the fallback still finds it
+    dark_after = before.copy()
+    closer = distance.copy()
+    _square(closer, 60, 150, 6, FLOOR - 0.02)
+    dark = detect_landing(before, dark_after, closer, CAMERA, near=fallback, before_distance=distance)
+    assert dark.detected and np.allclose(dark.pixel, [59.5, 149.5], atol=1.0)
 
 class _Burst:
     """Depth frames of an object that slides from one pixel to another and stops, beside a

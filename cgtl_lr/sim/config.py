@@ -107,6 +107,10 @@ class ThrowConfig:
     # on the seen and the unseen objects) the landing's compartment was the one the object
     # rested in for 93.8 % of them, against 85.4 % (README, Evaluation).
     landing_follow: bool = True
+    # With landing_follow, a throw whose touch-down the burst did not see gets the largest
+    # changed region, colour or depth (true), or no landing (false). On 118 throws of the bench's CGTL (2026-12-24, seen, 3 x 50) the burst missed
+    # 12 touch-downs, 5 of them objects at rest in the target (README, Evaluation).
+    landing_fallback: bool = True
 
 
 @dataclass

@@ -34,6 +34,18 @@ REST_CHECKS = 3  # ... this many times in a row is at rest
 TOUCHDOWN_LOOK_BEFORE = 0.10  # s before a drag-free throw's arrival the burst is looked at
 
 
+def landing_search(t: ThrowConfig, touchdown: TouchdownDetection, follow) -> np.ndarray | None:
+    """Where `detect_landing` looks for the thrown object: where `follow()` (the burst following
+    it from its touch-down) last saw it; with no touch-down seen, nowhere (NaN: no landing) or,
+    with `t.landing_fallback`, anywhere (None: the largest changed region). None too without
+    `t.landing_follow` (the paper's detector)."""
+    if not t.landing_follow:
+        return None
+    if touchdown.detected:
+        return np.asarray(follow(), float)
+    return None if t.landing_fallback else np.full(3, np.nan)
+
+
 @dataclass
 class ThrowResult:
     target: np.ndarray  # (3,) target landing position
@@ -146,17 +158,14 @@ class ThrowPrimitive:
         touchdown = detect_touchdown(burst.frame, len(burst), burst.frame_interval, before_burst,
                                      burst.camera(), first_frame=first_frame, resting=resting)
         # The landing: the image difference's region where the burst last saw the object after
-        # its touch-down; none when the burst never saw it come down (it did not reach the box's
-        # view). landing_follow false: the largest changed region, the paper's detector.
-        near = None
-        if t.landing_follow:
-            near = np.full(3, np.nan)
-            if touchdown.detected:
-                near = follow_to_rest(burst.frame, len(burst), before_burst, burst.camera(),
-                                      int(round(touchdown.time / burst.frame_interval)),
-                                      touchdown.position).point
+        # its touch-down. When the burst never saw it come down: the largest changed region
+        # (landing_fallback), or none. landing_follow false: the largest changed region in
+        # colour alone, the paper's detector.
+        near = landing_search(t, touchdown, lambda: follow_to_rest(
+            burst.frame, len(burst), before_burst, burst.camera(), int(round(touchdown.time / burst.frame_interval)),
+            touchdown.position).point)
         detection = detect_landing(before_rgb, after_rgb, after_dist, self.views.landing_camera(), near=near,
-                                   before_distance=before_dist if near is not None else None)
+                                   before_distance=before_dist if t.landing_follow else None)
         if detection.detected:
             landed_compartment = cell.box.compartment_of(detection.position[:2])
             error = float(np.linalg.norm(detection.position[:2] - target[:2]))

@@ -51,7 +51,7 @@ def test_the_landing_is_the_region_where_the_object_was_last_seen_not_the_larges
 
 
 
-def test_a_throw_whose_touch_down_was_not_seen_gets_the_largest_changed_region_unless_told_not_to():
+def test_a_throw_whose_touch_down_was_not_seen_gets_no_landing_or_with_the_fallback_the_largest_region():
     before, after, distance = _scene(landed_at=(60, 150), knocked_at=(150, 80))
     unseen = TouchdownDetection(False, np.full(3, np.nan), float("nan"), 12)
     seen = TouchdownDetection(True, _world(60, 150), 0.2, 12)
@@ -61,12 +61,12 @@ def test_a_throw_whose_touch_down_was_not_seen_gets_the_largest_changed_region_u
 
     assert np.allclose(landing_search(ThrowConfig(), seen, follow), _world(62, 148))  # followed
     assert landing_search(ThrowConfig(landing_follow=False), seen, follow) is None  # the paper's
-    fallback = landing_search(ThrowConfig(), unseen, follow)
-    assert fallback is None  # (the default) the largest changed region
+    strict = landing_search(ThrowConfig(), unseen, follow)  # the default: no landing
+    assert not detect_landing(before, after, distance, CAMERA, near=strict, before_distance=distance).detected
+    fallback = landing_search(ThrowConfig(landing_fallback=True), unseen, follow)
+    assert fallback is None  # the largest changed region
     largest = detect_landing(before, after, distance, CAMERA, near=fallback, before_distance=distance)
     assert largest.detected and largest.pixel[0] > 130
-    strict = landing_search(ThrowConfig(landing_fallback=False), unseen, follow)
-    assert not detect_landing(before, after, distance, CAMERA, near=strict, before_distance=distance).detected
     # a dark object on the dark floor: only the depth changed, and the fallback still finds it
     dark_after = before.copy()
     closer = distance.copy()

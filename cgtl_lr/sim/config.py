@@ -108,9 +108,11 @@ class ThrowConfig:
     # rested in for 93.8 % of them, against 85.4 % (README, Evaluation).
     landing_follow: bool = True
     # With landing_follow, a throw whose touch-down the burst did not see gets the largest
-    # changed region, colour or depth (true), or no landing (false). On 118 throws of the bench's CGTL (2026-12-24, seen, 3 x 50) the burst missed
-    # 12 touch-downs, 5 of them objects at rest in the target (README, Evaluation).
-    landing_fallback: bool = True
+    # changed region, colour or depth (true), or no landing (false). Tried on 2026-12-24, not
+    # adopted: it found objects at rest in the target whose touch-down the burst missed, but it
+    # also gave throws that left the box a compartment. Over 16 evaluations whose physics it
+    # does not change it agreed with the truth in 8 throws more and 29 fewer (README, Evaluation).
+    landing_fallback: bool = False
 
 
 @dataclass

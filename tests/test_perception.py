@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from cgtl_lr.sim.config import ThrowConfig
 from cgtl_lr.sim.perception import (PinholeCamera, TouchdownDetection, detect_landing, detect_touchdown,
@@ -132,6 +133,21 @@ def _throw_burst(landing_xy, land_frame: int, dt: float = 0.002, standing_from: 
         return image
 
     return frame
+
+
+@pytest.mark.parametrize("standing_from", [40, 60])  # before and after the ball flies in
+def test_something_that_comes_into_view_once_while_the_burst_is_searched_is_not_the_flight(standing_from):
+    """A region that appears high above the floor and then stays put (it tipped over from out of
+    view) is a first sighting nothing follows: it is dropped and the ball is the flight. The
+    detector used to stop at it (no touch-down) or join it to the ball (a touch-down 0.2 s early,
+    0.2 m off)."""
+    landing = (0.05, 0.72)
+    frame = _throw_burst(landing, land_frame=160, standing_from=standing_from)
+    before = np.full((224, 224), FLOOR, np.float32)
+    touchdown = detect_touchdown(frame, 300, 0.002, before, CAMERA, first_frame=30)
+    assert touchdown.detected
+    assert np.linalg.norm(touchdown.position[:2] - np.asarray(landing)) < 0.015
+    assert abs(touchdown.time - 160 * 0.002) < 0.01
 
 
 def test_the_touchdown_is_the_object_that_flies_not_one_standing_still():

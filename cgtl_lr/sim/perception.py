@@ -277,7 +277,8 @@ def detect_touchdown(frame: Callable[[int], np.ndarray], count: int, dt: float,
                      before_distance: np.ndarray, camera: PinholeCamera, *, search_every: int = 10,
                      coarse_every: int = 10, tolerance: float = 0.008, window: int = 4,
                      first_frame: int = 0, in_flight: float = 0.03, track_radius: float = 0.05,
-                     min_step: float = 0.01, resting: list[BurstSighting] | None = None) -> TouchdownDetection:
+                     min_step: float = 0.01, max_speed: float = 8.0,
+                     resting: list[BurstSighting] | None = None) -> TouchdownDetection:
     """The touch-down from a burst of `count` box-camera depth frames `dt` seconds apart.
 
     `frame(i)` returns frame i's distances. While the object flies freely its sightings follow
@@ -287,7 +288,10 @@ def detect_touchdown(frame: Callable[[int], np.ndarray], count: int, dt: float,
     `in_flight` above the background, and at least `min_step` metres from every sighting of
     the frame looked at before: an object at rest that stands that high, or one creeping in
     the box, is not the thrown one), every `coarse_every` while it flies, then the interval
-    of the first departure is bisected to one frame. Once followed, the object is the region
+    of the first departure is bisected to one frame. A flight is two sightings: the second is
+    the flying region nearest the first within `max_speed` [m/s] of it; a first sighting that
+    nothing follows (something that tipped or crept into view once) is dropped and the search
+    goes on. Once followed, the object is the region
     nearest the curve's prediction (within `track_radius`). The touch-down position is where
     the curve through the last free sightings stood at the last free frame, lowered to the
     object's centre with the height the object shows lying on something: in `resting` (its
@@ -311,7 +315,11 @@ def detect_touchdown(frame: Callable[[int], np.ndarray], count: int, dt: float,
         if len(free) < 2:  # nothing to predict from yet: what flies high above the background
             flying = [f for f in found if f.point[2] - f.support[2] > in_flight
                       and all(np.linalg.norm(f.point - e.point) >= min_step for e in earlier[0])]
-            earlier[0] = found
+            earlier[0], candidates[0] = found, flying
+            if free:  # the second sighting: within a throw's reach of the first, the nearest
+                j, first = free[-1]
+                near = sorted((np.linalg.norm(f.point - first.point), k) for k, f in enumerate(flying))
+                flying = [flying[k] for d, k in near if d <= max_speed * (i - j) * dt]
             return flying[0] if flying else None
         if not found:
             return None
@@ -320,13 +328,19 @@ def detect_touchdown(frame: Callable[[int], np.ndarray], count: int, dt: float,
         return nearest if np.linalg.norm(nearest.point - predicted) < track_radius else None
 
     free: list[tuple[int, BurstSighting]] = []
+    candidates: list[list[BurstSighting]] = [[]]  # the last frame's flying regions, searching
     i, departed = first_frame, None
     while i < count:
         s = follow(i, free)
         if s is None:
-            if free:  # gone after flying in view: it hit something (or left the view)
+            if len(free) >= 2:  # gone after flying in view: it hit something (or left the view)
                 departed = i
                 break
+            if free and candidates[0]:  # one sighting that nothing followed: start again here
+                free = [(i, candidates[0][0])]
+                i += coarse_every
+                continue
+            free = []
             i += search_every
             continue
         if len(free) >= 2 and _departs(free[-window:], i, s, dt, tolerance):

@@ -129,6 +129,14 @@ class Processes:
         while (attempt := self.share()) is not None:
             learn(attempt)
 
+    def close(self) -> None:
+        """The run is over: each process waits for the others, then the process group goes
+        (`Accelerator.end_training`). Left to the interpreter's exit, gloo's threads can abort a
+        process that has finished its work ("terminate called without an active exception")."""
+        if self.accelerator is not None:
+            self.accelerator.wait_for_everyone()
+            self.accelerator.end_training()
+
     def end_session(self) -> None:
         """Process 0: the session is over (the followers return from `follow`)."""
         if self.accelerator is not None:

@@ -115,11 +115,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = parse_flags(config_class(kind), argv)
         processes = Processes.launched()  # one, or those of `accelerate launch`
+        main_process = processes.is_main
         if kind == "are_net":
             result = train_are_net(cfg, cfg.policy, processes)
-            return report_are_net(cfg, result) if processes.is_main else 0
+            processes.close()
+            return report_are_net(cfg, result) if main_process else 0
         result = train_cgtl(cfg, cfg.policy, processes)
-        return report_cgtl(result) if processes.is_main else 0
+        processes.close()
+        return report_cgtl(result) if main_process else 0
     except (FlagError, ValueError, FileNotFoundError, KeyError) as exc:
         print(f"cgtl-train: {exc}", file=sys.stderr)
         return 2

@@ -7,7 +7,7 @@ PYTHON ?= $(shell command -v python3.12 2>/dev/null || echo python3.12)
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench bench-paper bench-paper-full venv clean-venv
+.PHONY: run test bench bench-paper bench-paper-draws bench-paper-full venv clean-venv
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 12), sys.version' 2>/dev/null || \
@@ -34,6 +34,13 @@ bench: $(STAMP)
 
 bench-paper: $(STAMP)
 	$(VENV)/bin/cgtl-bench-paper --preset=reduced
+
+# Three draws of the reduced preset (seeds 0, 1, 2; each resumable), pooled: outputs/bench_draws.
+bench-paper-draws: $(STAMP)
+	$(VENV)/bin/cgtl-bench-paper --preset=reduced
+	$(VENV)/bin/cgtl-bench-paper --preset=reduced --seed=1 --output_dir=outputs/bench_paper_seed1
+	$(VENV)/bin/cgtl-bench-paper --preset=reduced --seed=2 --output_dir=outputs/bench_paper_seed2
+	$(VENV)/bin/cgtl-bench-draws
 
 bench-paper-full: $(STAMP)
 	$(VENV)/bin/cgtl-bench-paper --preset=full

@@ -157,6 +157,30 @@ def far_study(results: dict, path: Path, table_path: Path | None = None, offsets
     return path
 
 
+def orderings_figure(rows: list[dict], path: Path) -> Path:
+    """Each ordering's difference (`bench_draws.pooled_orderings`): every draw's (grey, with its
+    interval) and the pooled one (green where its interval lies above zero), one row an ordering."""
+    fig, ax = plt.subplots(figsize=(7.5, 0.42 * len(rows) + 1.4))
+    for i, r in enumerate(rows):
+        y = len(rows) - 1 - i
+        for j, d in enumerate(r["draws"]):
+            dy = 0.2 * (j - (len(r["draws"]) - 1) / 2)
+            ax.errorbar(100 * d["diff"], y + dy, xerr=[[100 * (d["diff"] - d["ci95"][0])], [100 * (d["ci95"][1] - d["diff"])]],
+                        fmt="o", ms=3, lw=0.8, color="0.6", label="one draw" if i == j == 0 else None)
+        lo, hi = r["ci95"]
+        ax.errorbar(100 * r["diff"], y, xerr=[[100 * (r["diff"] - lo)], [100 * (hi - r["diff"])]], fmt="s", ms=6, lw=2.2,
+                    color="tab:green" if r["holds"] else "tab:red", label="pooled" if i == 0 else None)
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_yticks(range(len(rows)), [f"{r['split']}: {DISPLAY.get(r['a'], r['a'])} > {DISPLAY.get(r['b'], r['b'])}"
+                                     for r in reversed(rows)], fontsize=8)
+    ax.set_xlabel(f"{rows[0]['metric'].upper() if rows else 'TSR'} difference [points], 95 % interval")
+    ax.set_title(f"The paper's orderings over {len(rows[0]['draws']) if rows else 0} draws "
+                 "(green: pooled interval above zero)", fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
+    save_figure(fig, path, dpi=120)
+    return path
+
+
 def _nan(x) -> bool:
     return isinstance(x, float) and math.isnan(x)
 

@@ -118,15 +118,17 @@ def markdown_ablation(rows: list[dict]) -> str:
         f"{r['paper_tsr_mean']:.1f}% | {r['paper_cr_mean']:.1f}% |\n" for r in rows)
 
 
-def write_tables(results: dict, out: Path, *, header: str = "", extra_methods=("heuristic",)) -> Path:
-    """tables.md (all tables) and one CSV a table; returns the markdown file's path."""
+def write_tables(results: dict, out: Path, *, header: str = "", extra_methods=("heuristic",),
+                 spread: str = "rounds") -> Path:
+    """tables.md (all tables) and one CSV a table; returns the markdown file's path. `spread`
+    names what the ± is over (rounds; draws where several runs are pooled)."""
     out.mkdir(parents=True, exist_ok=True)
     parts = [header.rstrip() + "\n"] if header else []
     for split, title in TITLES.items():
         methods = TABLE_I_III_METHODS + [m for m in extra_methods if m in results]
         rows = table_rows(results, split, methods)
         _write_csv(out / f"table_{split}.csv", rows)
-        parts.append(f"### {title}\n\nmean ± std over rounds; the paper's numbers beside ours.\n\n"
+        parts.append(f"### {title}\n\nmean ± std over {spread}; the paper's numbers beside ours.\n\n"
                      + markdown_table(rows))
     rows = ablation_rows(results)
     _write_csv(out / "table_ablation.csv", rows)

@@ -35,12 +35,13 @@ bench: $(STAMP)
 bench-paper: $(STAMP)
 	$(VENV)/bin/cgtl-bench-paper --preset=reduced
 
-# Three draws of the reduced preset (seeds 0, 1, 2; each resumable), pooled: outputs/bench_draws.
+# Three draws of the reduced preset (seeds 0, 1, 2; each resumable), pooled, and CGTL's checkpoints
+# on each other's scenes: outputs/bench_draws.
 bench-paper-draws: $(STAMP)
 	$(VENV)/bin/cgtl-bench-paper --preset=reduced
 	$(VENV)/bin/cgtl-bench-paper --preset=reduced --seed=1 --output_dir=outputs/bench_paper_seed1
 	$(VENV)/bin/cgtl-bench-paper --preset=reduced --seed=2 --output_dir=outputs/bench_paper_seed2
-	$(VENV)/bin/cgtl-bench-draws
+	$(VENV)/bin/cgtl-bench-draws --cross='[cgtl]'
 
 bench-paper-full: $(STAMP)
 	$(VENV)/bin/cgtl-bench-paper --preset=full

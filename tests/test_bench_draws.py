@@ -109,3 +109,39 @@ def test_the_command_refuses_a_directory_that_is_not_a_run_without_a_traceback(t
     a = _write_run(tmp_path, 0, {"cgtl": 130})
     out = run_cli("cgtl-bench-draws", f"--runs=[{a},{tmp_path}]", f"--output_dir={tmp_path / 'out'}", timeout=120)
     assert_one_line_error(out, "cgtl-bench-draws", "--runs", str(tmp_path), "summary.json")
+
+
+def test_cross_evaluation_puts_every_checkpoint_on_every_draws_scenes(tmp_path, monkeypatch):
+    import cgtl_lr.evaluation.bench_paper as bench_paper
+    from scipy.stats import chi2_contingency
+
+    runs = [_write_run(tmp_path, seed, {"cgtl": 100 + seed}) for seed in (0, 1, 2)]
+    for run in runs:
+        (run / "methods" / "cgtl" / "checkpoints" / "last").mkdir(parents=True)
+        config = json.loads((run / "bench_config.json").read_text())
+        (run / "bench_config.json").write_text(json.dumps({**config, "rounds": 3, "attempts": 50,
+                                                           "budget": {"device": "cpu"}}))
+    calls = []
+
+    def fake_evaluate(method, checkpoint, split, cfg, budget, out):  # hits: 10 x trained seed + scene seed
+        trained = int(str(checkpoint).split("/run")[1].split("/")[0])
+        calls.append((trained, cfg.seed, split, cfg.rounds, cfg.attempts))
+        return _metrics(150, 150, 100 + 10 * trained + cfg.seed)
+
+    monkeypatch.setattr(bench_paper, "evaluate_method", fake_evaluate)
+    summary = run_draws(BenchDrawsConfig(runs=[str(r) for r in runs], output_dir=str(tmp_path / "pooled"),
+                                         cross=["cgtl"], eval_workers=1))
+    assert sorted(calls) == [(t, s, "seen", 3, 50) for t in range(3) for s in range(3) if t != s]
+    cross = summary["cross"]["cgtl"]
+    hits = [[c["hits"] for c in row] for row in cross["cells"]]
+    assert hits == [[100 + t if t == s else 100 + 10 * t + s for s in range(3)] for t in range(3)]  # own: the run's
+    flat = [(h, 150 - h) for row in hits for h in row]
+    assert cross["chi2"]["cells"]["p"] == pytest.approx(chi2_contingency(flat)[1])
+    assert cross["all"]["throws"] == 9 * 150
+    assert "| seed 2 |" in (tmp_path / "pooled" / "cross_cgtl.md").read_text()
+
+
+def test_an_unknown_cross_method_names_the_flag(tmp_path):
+    runs = [_write_run(tmp_path, seed, {"cgtl": 120}) for seed in (0, 1)]
+    with pytest.raises(ValueError, match=r"^--cross: expected method names from .*'cgtl'.*got \['cgtl_5'\]"):
+        run_draws(BenchDrawsConfig(runs=[str(r) for r in runs], output_dir=str(tmp_path / "o"), cross=["cgtl_5"]))

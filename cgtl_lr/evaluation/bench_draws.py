@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from cgtl_lr.evaluation.metrics import RATE_COUNTS, wilson_interval
-from cgtl_lr.evaluation.tables import orderings, rate_summary, write_tables
+from cgtl_lr.evaluation.tables import DISPLAY, orderings, rate_summary, write_tables
 
 
 @dataclass
@@ -28,6 +28,11 @@ class BenchDrawsConfig:
     runs: list[str] = field(default_factory=lambda: ["outputs/bench_paper", "outputs/bench_paper_seed1",
                                                       "outputs/bench_paper_seed2"])
     output_dir: str = "outputs/bench_draws"
+    # methods whose every draw's checkpoint is also evaluated on every other draw's scenes
+    # (`cross_split`), to tell the training draw's effect from the scenes' ("cross" in summary.json)
+    cross: list[str] = field(default_factory=list)
+    cross_split: str = "seen"
+    eval_workers: int = 2  # cross evaluations side by side, one torch thread each (as the bench's)
 
 
 @dataclass
@@ -185,11 +190,106 @@ def draws_summary(draws: list[Draw], pooled: dict, rows: list[dict]) -> dict:
                        "machine": d.summary.get("machine"), "minutes": d.summary.get("minutes")} for d in draws]}
 
 
+def _cross_job(job: tuple) -> tuple:
+    """One cross evaluation in a worker process (torch on its share of the cores)."""
+    from cgtl_lr.evaluation.bench_paper import BenchPaperConfig, evaluate_method
+    from cgtl_lr.utils.threads import configure_torch_threads
+
+    method, checkpoint, split, config, budget, out, workers, key = job
+    configure_torch_threads(workers)
+    cfg = BenchPaperConfig(rounds=config["rounds"], attempts=config["attempts"], seed=config["seed"], progress=False)
+    return key, evaluate_method(method, checkpoint, split, cfg, budget, out)
+
+
+def cross_evaluate(draws: list[Draw], method: str, split: str, out: Path, workers: int = 2) -> dict:
+    """Every draw's `method` checkpoint on every draw's `split` scenes (the scene seed is the
+    other draw's; the diagonal is each draw's own evaluation), each in
+    out/trained_seed<i>_scenes_seed<j>/ and resumed from there: {"split", "seeds", "cells"
+    [train][scenes] {"hits", "throws", "tsr"}, "all", "chi2"} with Pearson's chi-square test of
+    one TSR for all cells, for the training draws (rows pooled) and the scene draws (columns)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from scipy.stats import chi2_contingency
+    from tqdm.auto import tqdm
+
+    configs = {d.seed: json.loads((d.path / "bench_config.json").read_text()) for d in draws}
+    metrics: dict = {}
+    todo = []
+    for trained in draws:
+        checkpoint = trained.path / "methods" / method / "checkpoints" / "last"
+        if method not in trained.results or split not in trained.results[method] or not checkpoint.exists():
+            raise ValueError(f"--cross: {trained.path} has no {method} checkpoint evaluated on {split}")
+        for scenes in draws:
+            key = (trained.seed, scenes.seed)
+            if trained is scenes:
+                metrics[key] = trained.results[method][split]
+                continue
+            config = {**configs[trained.seed], "seed": scenes.seed}
+            todo.append((method, str(checkpoint), split, config, config["budget"],
+                         out / f"trained_seed{trained.seed}_scenes_seed{scenes.seed}", workers, key))
+    with tqdm(total=len(todo), desc=f"{method} across draws", dynamic_ncols=True) as bar:
+        if workers == 1:
+            for job in todo:
+                key, m = _cross_job(job)
+                metrics[key] = m
+                bar.update(1)
+        else:
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+                for key, m in pool.map(_cross_job, todo):
+                    metrics[key] = m
+                    bar.update(1)
+    seeds = [d.seed for d in draws]
+    cell = lambda t, s: (metrics[(t, s)]["totals"]["hits"], metrics[(t, s)]["totals"]["throws"])  # noqa: E731
+
+    def chi2(groups: list[list[tuple]]) -> dict:
+        table = [[sum(cell(*c)[0] for c in g), sum(cell(*c)[1] - cell(*c)[0] for c in g)] for g in groups]
+        stat, p, dof, _ = chi2_contingency(table)
+        return {"chi2": float(stat), "dof": int(dof), "p": float(p)}
+
+    hits = sum(cell(t, s)[0] for t in seeds for s in seeds)
+    throws = sum(cell(t, s)[1] for t in seeds for s in seeds)
+    return {"split": split, "seeds": seeds,
+            "cells": [[{"hits": cell(t, s)[0], "throws": cell(t, s)[1],
+                        "tsr": cell(t, s)[0] / cell(t, s)[1] if cell(t, s)[1] else math.nan} for s in seeds] for t in seeds],
+            "all": {"hits": hits, "throws": throws, "tsr": hits / throws if throws else math.nan,
+                    "ci95": wilson_interval(hits, throws)},
+            "chi2": {"cells": chi2([[(t, s)] for t in seeds for s in seeds]),
+                     "training": chi2([[(t, s) for s in seeds] for t in seeds]),
+                     "scenes": chi2([[(t, s) for t in seeds] for s in seeds])}}
+
+
+def cross_markdown(method: str, cross: dict) -> str:
+    """The cross evaluation's TSR table: training draws in rows, scene draws in columns."""
+    seeds, cells = cross["seeds"], cross["cells"]
+    pct = lambda h, n: f"{100 * h / n:.1f}" if n else "–"  # noqa: E731
+    lines = [f"{DISPLAY.get(method, method)}, {cross['split']} split: TSR [%] of each draw's checkpoint on each draw's scenes",
+             "", "| trained with \\ scenes of | " + " | ".join(f"seed {s}" for s in seeds) + " | all |",
+             "|---" * (len(seeds) + 2) + "|"]
+    for i, t in enumerate(seeds):
+        row = cells[i]
+        lines.append(f"| seed {t} | " + " | ".join(pct(c["hits"], c["throws"]) for c in row)
+                     + f" | {pct(sum(c['hits'] for c in row), sum(c['throws'] for c in row))} |")
+    cols = [[cells[i][j] for i in range(len(seeds))] for j in range(len(seeds))]
+    a = cross["all"]
+    lines.append("| all | " + " | ".join(pct(sum(c["hits"] for c in col), sum(c["throws"] for c in col)) for col in cols)
+                 + f" | {pct(a['hits'], a['throws'])} ({a['hits']} / {a['throws']}) |")
+    tests = "; ".join(f"{name}: chi2 {t['chi2']:.1f}, {t['dof']} dof, p = {t['p']:.2f}" for name, t in cross["chi2"].items())
+    return "\n".join(lines) + f"\n\nPearson's chi-square test of one TSR for all cells, training draws, scene draws: {tests}\n"
+
+
 def run_draws(cfg: BenchDrawsConfig) -> dict:
     """Pool `cfg.runs` into `cfg.output_dir`: summary.json, tables.md (+ CSVs), orderings.png,
     far_study.md / .png. Returns the summary."""
     from cgtl_lr.evaluation import figures
 
+    from cgtl_lr.evaluation.bench_paper import ALL_METHODS
+
+    unknown = [m for m in cfg.cross if m not in ALL_METHODS]
+    if unknown:
+        raise ValueError(f"--cross: expected method names from {ALL_METHODS}, got {unknown}")
+    if not isinstance(cfg.eval_workers, int) or cfg.eval_workers < 1:
+        raise ValueError(f"--eval_workers: expected an integer >= 1, got {cfg.eval_workers!r}")
     draws = [load_draw(p) for p in cfg.runs]
     check_draws(draws)
     pooled = pool(draws)
@@ -208,4 +308,11 @@ def run_draws(cfg: BenchDrawsConfig) -> dict:
         figures.orderings_figure(rows, out / "orderings.png")
     if any("far_position" in by and "seen" in by for by in pooled.values()):
         figures.far_study(pooled, out / "far_study.png", out / "far_study.md", pooled_offsets(draws))
+    if cfg.cross:
+        summary["cross"] = {}
+        for method in cfg.cross:
+            summary["cross"][method] = cross_evaluate(draws, method, cfg.cross_split, out / "cross" / method,
+                                                      cfg.eval_workers)
+            (out / f"cross_{method}.md").write_text(cross_markdown(method, summary["cross"][method]))
+        (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary

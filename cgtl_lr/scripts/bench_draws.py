@@ -1,10 +1,12 @@
 """cgtl-bench-draws: several `cgtl-bench-paper` draws (one seed each) pooled into one set of tables.
 
     cgtl-bench-draws --runs='[outputs/bench_paper,outputs/bench_paper_seed1,outputs/bench_paper_seed2]' \\
-        [--output_dir=outputs/bench_draws]
+        [--output_dir=outputs/bench_draws] [--cross='[cgtl]'] [--cross_split=seen] [--eval_workers=2]
 
 Writes summary.json (bench-paper's schema, the rates pooled, with `draws`), tables.md, one CSV a
-table, orderings.png and the far study's table and figure, and prints the orderings.
+table, orderings.png and the far study's table and figure, and prints the orderings. With
+--cross, each named method's checkpoint of every draw is also evaluated on every other draw's
+scenes (cross_<method>.md: the training draw's effect told from the scenes').
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{row['split']:13s} {row['metric'].upper()} {row['a']} > {row['b']}: {100 * row['diff']:+.1f} "
               f"{_points(row['ci95'])} {'holds' if row['holds'] else 'not shown'}; draws {each}"
               f"{' (every draw)' if row['every_draw'] else ''}; across draws {_points(row['ci95_across_draws'])}")
+    for method in summary.get("cross", {}):
+        print("\n" + (out / f"cross_{method}.md").read_text())
     print(f"tables, orderings.png, far_study.md and summary.json are in {out}")
     return 0
 

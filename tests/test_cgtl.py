@@ -509,6 +509,21 @@ def test_ltr_can_aim_at_the_height_of_the_held_objects_centre():
         small_policy("cgtl", aim_height="roof")
 
 
+def test_ltr_can_aim_past_the_compartments_centre():
+    obs = {**observation(), "mass": np.array([0.2])}
+    geometry = {"distance": 0.6, "height": -0.4, "elevation": np.pi / 4}
+    centre, beyond = small_policy("cgtl"), small_policy("cgtl", aim_beyond=0.015)
+    grasp = centre.choose_grasp(obs)
+    v_centre = centre.throw_reference(obs, grasp, geometry)[0]
+    v_beyond = beyond.throw_reference(obs, grasp, geometry)[0]
+    farther = centre.throw_reference(obs, grasp, {**geometry, "distance": 0.615})[0]
+    assert v_beyond == pytest.approx(farther) and v_beyond > v_centre  # 1.5 cm farther, a faster throw
+    ipe, ipe_beyond = small_policy("g_ipe"), small_policy("g_ipe", aim_beyond=0.015)
+    assert ipe_beyond.throw_reference(obs, grasp, geometry)[0] > ipe.throw_reference(obs, grasp, geometry)[0]
+    with pytest.raises(ValueError, match="aim_beyond: expected metres in"):
+        small_policy("cgtl", aim_beyond=0.2)  # past the compartment's wall
+
+
 def test_a_method_without_the_throw_term_keeps_it_out_through_save_and_load(tmp_path):
     from lerobot.configs.policies import PreTrainedConfig
 

@@ -30,6 +30,9 @@ class PolicyChoice:
     # A trained policy's LTR aim height, overriding its checkpoint's: floor | object_centre
     # (CGTLConfig.aim_height)
     aim_height: str | None = None
+    # A trained policy's LTR aim past the compartment's centre [m], overriding its checkpoint's
+    # (CGTLConfig.aim_beyond)
+    aim_beyond: float | None = None
     # The heuristic's grasp exploration, for recording data to learn grasps from (shares of
     # attempts; scripted.HeuristicPolicy): a random pixel of the object and a random rotation,
     # a random rotation at its usual pixel, and extra pixel jitter around the object's middle.
@@ -52,6 +55,12 @@ class PolicyChoice:
 
             if self.aim_height not in AIM_HEIGHTS:
                 raise ValueError(f"policy.aim_height: expected one of {list(AIM_HEIGHTS)}, got {self.aim_height!r}")
+        if self.aim_beyond is not None:
+            from cgtl_lr.policies.cgtl.configuration_cgtl import MAX_AIM_BEYOND
+
+            if not (isinstance(self.aim_beyond, (int, float)) and abs(self.aim_beyond) <= MAX_AIM_BEYOND):
+                raise ValueError(f"policy.aim_beyond: expected metres in [-{MAX_AIM_BEYOND:g}, "
+                                 f"{MAX_AIM_BEYOND:g}] (within half a compartment), got {self.aim_beyond!r}")
         if not (isinstance(self.speed_noise, (int, float)) and 0.0 <= self.speed_noise <= MAX_SPEED_NOISE):
             raise ValueError(f"policy.speed_noise: expected a half-width in m/s in [0, "
                              f"{MAX_SPEED_NOISE:g}], got {self.speed_noise!r}")
@@ -81,7 +90,8 @@ def make_policy(choice: PolicyChoice | None = None, *, seed: int | None = None,
     choice.validate()
     if choice.path:
         return load_trained_policy(choice.path, device=choice.device, precision=choice.precision,
-                                   throw_lever=choice.throw_lever, aim_height=choice.aim_height)
+                                   throw_lever=choice.throw_lever, aim_height=choice.aim_height,
+                                   aim_beyond=choice.aim_beyond)
     policy_type = choice.type
     if policy_type == "heuristic":
         return HeuristicPolicy(rotations=rotations, seed=seed, explore_random=choice.explore_random,
@@ -114,9 +124,9 @@ def load_throw_reference(choice: PolicyChoice):
 
 def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | None = None,
                         throw_lever: bool | None = None,
-                        aim_height: str | None = None) -> GraspThrowPolicy:
+                        aim_height: str | None = None, aim_beyond: float | None = None) -> GraspThrowPolicy:
     """A policy saved with `save_pretrained` (a directory holding config.json and weights);
-    `precision` (auto | fp32 | bf16), `throw_lever` and `aim_height` override the checkpoint's
+    `precision` (auto | fp32 | bf16), `throw_lever`, `aim_height` and `aim_beyond` override the checkpoint's
     where its config has them."""
     path = Path(path)
     config_file = path / "config.json"
@@ -130,7 +140,7 @@ def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | 
     cls = classes[policy_type]
     config = None
     overrides = {k: v for k, v in (("precision", precision), ("throw_lever", throw_lever),
-                                   ("aim_height", aim_height))
+                                   ("aim_height", aim_height), ("aim_beyond", aim_beyond))
                  if v is not None and hasattr(cls.config_class, k)}
     if overrides:
         from lerobot.configs.policies import PreTrainedConfig

@@ -17,11 +17,12 @@ from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.datasets.rewards import RewardConfig
 from cgtl_lr.policies.config_common import SingleStepAdamPolicy
-from cgtl_lr.sim.config import BinConfig, GraspConfig
+from cgtl_lr.sim.config import BinConfig, BoxConfig, GraspConfig
 from cgtl_lr.utils.precision import check_precision
 
 REFERENCES = ("ltr", "ipe", "none")
 AIM_HEIGHTS = ("floor", "object_centre")  # CGTLConfig.aim_height
+MAX_AIM_BEYOND = BoxConfig.compartment_size / 2  # m, CGTLConfig.aim_beyond's bound
 
 
 @PreTrainedConfig.register_subclass("cgtl")
@@ -81,6 +82,11 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # touch-down, where the detector puts the object's centre; a flight planned to the floor
     # with them comes down that much short.
     aim_height: str = "floor"
+    # How far past the target compartment's centre LTR aims, along the throw [m] (ours; 0 is
+    # the paper's centre). A touch-down just past the centre rests in the compartment more often
+    # than one as far short of it: objects that land short tumble back out over the near wall
+    # (README, "Aiming past the centre").
+    aim_beyond: float = 0.0
     mtc_uses_grasp_affordance: bool = True  # Q_g into MTC-Net
     mtc_uses_are_features: bool = True  # ARE-Net's image features k_u into MTC-Net
     shared_encoders: bool = True  # MTC-Net reuses G-Net's (frozen) encoders; False: CGTL-I
@@ -130,6 +136,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
                              "(compensation: true) to choose the speed")
         if self.aim_height not in AIM_HEIGHTS:
             raise ValueError(f"aim_height: expected one of {list(AIM_HEIGHTS)}, got {self.aim_height!r}")
+        if not (isinstance(self.aim_beyond, (int, float)) and abs(self.aim_beyond) <= MAX_AIM_BEYOND):
+            raise ValueError(f"aim_beyond: expected metres in [-{MAX_AIM_BEYOND:g}, {MAX_AIM_BEYOND:g}] "
+                             f"(within half a compartment), got {self.aim_beyond!r}")
         if self.grasp_candidates not in ("clear", "all"):
             raise ValueError(f"grasp_candidates: expected 'clear' or 'all', got {self.grasp_candidates!r}")
         check_precision(self.precision, "precision")

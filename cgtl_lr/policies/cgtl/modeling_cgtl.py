@@ -258,7 +258,7 @@ class CGTLPolicy(PreTrainedPolicy):
         [N s/m] (NaN for the other references)."""
         if self.config.reference == "none":
             return 0.0, float("nan")
-        d, h, a, f = geometry["distance"], geometry["height"], geometry["elevation"], 1.0
+        d, h, a, f = geometry["distance"] + self.config.aim_beyond, geometry["height"], geometry["elevation"], 1.0
         if self.config.aim_height == "object_centre" and self.config.reference == "ltr":
             h += lying_centre_height(np.asarray(observation["depth"]), observation.get("grasp_mask"))
         ideal = float(release_speed(d, h, 1.0, 0.0, a))

@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/bench_throw.py [--grasps 90] [--objects seen|unseen] [--json PATH]
         [--are-net outputs/train/are_net/checkpoints/last] [--cgtl outputs/train/cgtl/checkpoints/last]
+        [--sweep 27] [--aim-beyond 0.015]
 
 On N heuristic grasps (fixed seeds), the cell holding the object is saved and the throw is
 replayed from that state with the ideal projectile, PE-AD with the object's own calibrated k
@@ -77,6 +78,8 @@ def main() -> None:
     parser.add_argument("--cgtl", default="outputs/train/cgtl/checkpoints/last")
     parser.add_argument("--sweep", type=int, default=27, help="speeds of the oracle sweep")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--aim-beyond", type=float, default=0.0,
+                        help="also throw true_k and ltr aimed this far past the compartment's centre [m]")
     parser.add_argument("--no-lever", action="store_true",
                         help="every reference from the tool point (the paper's), not the held object's centre")
     args = parser.parse_args()
@@ -87,7 +90,7 @@ def main() -> None:
     torch.set_num_threads(1)
     ltr, cgtl = load(args)
     cfg = ThrowBenchConfig(grasps=args.grasps, objects=args.objects, sweep=args.sweep, seed=args.seed,
-                           lever=not args.no_lever)
+                           lever=not args.no_lever, aim_beyond=args.aim_beyond)
     start = time.perf_counter()
 
     def progress(n, record):
@@ -101,9 +104,13 @@ def main() -> None:
     result["checkpoints"] = {"ltr": args.are_net if ltr else None, "ltr_mtc": args.cgtl if cgtl else None}
     print(f"\n{result['grasps']} grasps of {args.objects} objects, {result['seconds']:.0f} s:")
     print(f"  {'reference':10s} {'TSR':>6s}")
-    for name in ("ideal", "true_k", "ltr", "ltr_mtc", "oracle"):
+    names = ("ideal", "true_k", "ltr", "ltr_mtc", "oracle") + (("true_k_beyond", "ltr_beyond") if args.aim_beyond else ())
+    for name in names:
         value = result[f"{name}_tsr"]
-        print(f"  {name:10s} {'n/a' if value is None else f'{100 * value:5.1f}%':>6s}")
+        print(f"  {name:13s} {'n/a' if value is None else f'{100 * value:5.1f}%':>6s}")
+    for name, pair in result["paired"].items():
+        print(f"  {name} aimed {100 * args.aim_beyond:.1f} cm past the centre: {pair['only_beyond']} grasps hit only "
+              f"that way, {pair['only_centre']} only at the centre")
     td, k80 = result["touchdown_error_median_m"], result["label_k_error_p80"]
     print(f"  touch-down vs true first contact (centre of mass): median "
           f"{'n/a' if td is None else f'{100 * td:.2f} cm'} over {result['touchdown_throws']} throws")

@@ -9,7 +9,10 @@ holding the object, and throws once per reference, restoring the snapshot before
 - `true_k`: PE-AD with the object's own calibrated k (simulator-only; the upper reference);
 - `ltr`: PE-AD with ARE-Net's k at the grasped object (a trained ARE-Net);
 - `ltr_mtc`: a trained CGTL policy's throw, LTR plus MTC-Net's compensation (greedy);
-- `oracle`: a sweep of `sweep` speeds over 0.6-1.9x the drag-free speed; a hit if any hits.
+- `oracle`: a sweep of `sweep` speeds over 0.6-1.9x the drag-free speed; a hit if any hits;
+- with `aim_beyond` > 0, `true_k_beyond` and `ltr_beyond`: the same two references aimed that far
+  past the compartment's centre along the throw (CGTLConfig.aim_beyond), each paired with its
+  centre-aimed throw from the same state (`paired`: grasps that only one of the two hits).
 
 A hit is the object resting in the target compartment (the simulator's resting place). Each
 throw also measures the touch-down detector: its distance from the centre of mass at the true
@@ -44,6 +47,7 @@ class ThrowBenchConfig:
     # every reference from where the held object's centre leaves (cgtl_lr/physics/lever.py);
     # False: from the tool point, as the paper's
     lever: bool = True
+    aim_beyond: float = 0.0  # m past the compartment's centre: also throw true_k and ltr aimed there
 
 
 @dataclass
@@ -110,22 +114,33 @@ def _throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl) -> GraspRe
     target = sim.compartment_target(compartment)
     geo = sim.throw_geometry(target)
     tool_angle = geo["elevation"]
-    d, h, a, f = geo["distance"], geo["height"], tool_angle, 1.0
     if cfg.lever:
         geo = dict(geo, **sim.release_lever(target, grasp.held_offset))
-        d, h, a, f = held_release(d, h, a, geo["lever_offset"], geo["lever_velocity"])
+
+    def flight(beyond: float) -> tuple:
+        """(distance, height, elevation, speed factor) of the held object's flight, aimed `beyond` past the centre."""
+        d, h, a = geo["distance"] + beyond, geo["height"], tool_angle
+        return held_release(d, h, a, geo["lever_offset"], geo["lever_velocity"]) if cfg.lever else (d, h, a, 1.0)
+
+    d, h, a, f = flight(0.0)
     mass = float(grasp.mass)
     held = grasp.truth.get("held_object", -1)
+    k_true = calibrated_k(sim.cell.objects[held], sim.config)
     ideal = float(release_speed(d, h, 1.0, 0.0, a)) / f
-    speeds = {"ideal": ideal,
-              "true_k": float(release_speed(d, h, max(mass, 1e-3), calibrated_k(sim.cell.objects[held], sim.config),
-                                            a)) / f}
+    speeds = {"ideal": ideal, "true_k": float(release_speed(d, h, max(mass, 1e-3), k_true, a)) / f}
     observation = {"color": before.color, "depth": before.height[..., None].astype(np.float32),
                    "target": target.astype(np.float32), "mass": np.array([mass], np.float32),
                    "grasp_mask": grasp.object_mask}
     if ltr is not None:
         speeds["ltr"] = float(ltr.reference(observation, mass, choice.pixel, {"distance": d, "height": h, "elevation": a},
                                             mask=grasp.object_mask).speed) / f
+    if cfg.aim_beyond:
+        db, hb, ab, fb = flight(cfg.aim_beyond)
+        speeds["true_k_beyond"] = float(release_speed(db, hb, max(mass, 1e-3), k_true, ab)) / fb
+        if ltr is not None:
+            speeds["ltr_beyond"] = float(ltr.reference(observation, mass, choice.pixel,
+                                                       {"distance": db, "height": hb, "elevation": ab},
+                                                       mask=grasp.object_mask).speed) / fb
     if cgtl is not None:
         cgtl.reset(cfg.seed)
         speeds["ltr_mtc"] = float(cgtl.choose_throw(observation, choice, geo).speed)
@@ -179,6 +194,11 @@ def summarize(records: list[GraspRecord], cfg: ThrowBenchConfig, has_ltr: bool, 
         "ideal_tsr": tsr("ideal"), "true_k_tsr": tsr("true_k"),
         "ltr_tsr": tsr("ltr") if has_ltr else None, "ltr_mtc_tsr": tsr("ltr_mtc") if has_cgtl else None,
         "oracle_tsr": float(np.mean([any(r.sweep_hits) for r in records])) if records else None,
+        "aim_beyond": cfg.aim_beyond,
+        **({f"{n}_beyond_tsr": tsr(f"{n}_beyond") for n in ("true_k", "ltr")} if cfg.aim_beyond else {}),
+        "paired": {n: {"only_beyond": sum(r.hits[f"{n}_beyond"] and not r.hits[n] for r in records),
+                       "only_centre": sum(r.hits[n] and not r.hits[f"{n}_beyond"] for r in records)}
+                   for n in ("true_k", "ltr") if cfg.aim_beyond and any(f"{n}_beyond" in r.hits for r in records)},
         "touchdown_error_median_m": float(np.median(errors)) if errors else None,
         "touchdown_throws": len(errors),
         "label_k_error_p80": float(np.percentile(k_errors, 80)) if k_errors else None,
@@ -194,7 +214,7 @@ def summarize(records: list[GraspRecord], cfg: ThrowBenchConfig, has_ltr: bool, 
         row = per_object.setdefault(r.object_name, {"grasps": 0, **{n: 0 for n in (*REFERENCES, "oracle")}})
         row["grasps"] += 1
         for name, hit in r.hits.items():
-            row[name] += int(hit)
+            row[name] = row.get(name, 0) + int(hit)
         row["oracle"] += int(any(r.sweep_hits))
     out["per_object"] = per_object
     return out

@@ -1,0 +1,29 @@
+"""The throw bench (benchmarks/bench_throw.py): a grasp's throw replayed from one saved state."""
+
+from __future__ import annotations
+
+import pytest
+
+from cgtl_lr.evaluation.throw_bench import ThrowBenchConfig, run_throw_bench
+
+
+def test_a_reference_aimed_past_the_centre_is_thrown_faster_from_the_same_state_and_paired():
+    result = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1, aim_beyond=0.015))
+    assert result["grasps"] == 1
+    grasp = result["per_grasp"][0]
+    # the same flight 1.5 cm farther: a faster throw than the centre's, slower than 5 cm farther would need
+    assert grasp["speeds"]["true_k_beyond"] > grasp["speeds"]["true_k"]
+    assert grasp["speeds"]["true_k_beyond"] == pytest.approx(grasp["speeds"]["true_k"], rel=0.05)
+    assert set(grasp["hits"]) == {"ideal", "true_k", "true_k_beyond"}  # no ARE-Net: no ltr
+    pair = result["paired"]["true_k"]
+    hits = grasp["hits"]
+    assert pair == {"only_beyond": int(hits["true_k_beyond"] and not hits["true_k"]),
+                    "only_centre": int(hits["true_k"] and not hits["true_k_beyond"])}
+    assert result["true_k_beyond_tsr"] == float(hits["true_k_beyond"])
+    assert "ltr" not in result["paired"]
+
+
+def test_without_aim_beyond_the_bench_throws_the_references_alone():
+    result = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1))
+    assert result["paired"] == {} and "true_k_beyond_tsr" not in result
+    assert set(result["per_grasp"][0]["hits"]) == {"ideal", "true_k"}

@@ -78,6 +78,8 @@ def main() -> None:
     parser.add_argument("--cgtl", default="outputs/train/cgtl/checkpoints/last")
     parser.add_argument("--sweep", type=int, default=27, help="speeds of the oracle sweep")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--elevation", type=float, default=None,
+                        help="the throw's release elevation [deg] (the cell's 45 when not given)")
     parser.add_argument("--aim-beyond", type=float, default=0.0,
                         help="also throw true_k and ltr aimed this far past the compartment's centre [m]")
     parser.add_argument("--no-lever", action="store_true",
@@ -90,7 +92,8 @@ def main() -> None:
     torch.set_num_threads(1)
     ltr, cgtl = load(args)
     cfg = ThrowBenchConfig(grasps=args.grasps, objects=args.objects, sweep=args.sweep, seed=args.seed,
-                           lever=not args.no_lever, aim_beyond=args.aim_beyond)
+                           lever=not args.no_lever, aim_beyond=args.aim_beyond,
+                           elevation_deg=args.elevation)
     start = time.perf_counter()
 
     def progress(n, record):

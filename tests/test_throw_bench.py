@@ -23,7 +23,12 @@ def test_a_reference_aimed_past_the_centre_is_thrown_faster_from_the_same_state_
     assert "ltr" not in result["paired"]
 
 
-def test_without_aim_beyond_the_bench_throws_the_references_alone():
+def test_without_aim_beyond_the_bench_throws_the_references_alone_and_the_elevation_is_the_cells():
     result = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1))
     assert result["paired"] == {} and "true_k_beyond_tsr" not in result
     assert set(result["per_grasp"][0]["hits"]) == {"ideal", "true_k"}
+    flatter = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1, elevation_deg=31.0))
+    a, b = result["per_grasp"][0], flatter["per_grasp"][0]
+    assert a["object"] == b["object"]  # the same grasp: the elevation changes the throw alone
+    # the target lies below the release, so a flatter release than 45 degrees needs less speed
+    assert b["ideal_speed"] < a["ideal_speed"]

@@ -48,6 +48,7 @@ class ThrowBenchConfig:
     # False: from the tool point, as the paper's
     lever: bool = True
     aim_beyond: float = 0.0  # m past the compartment's centre: also throw true_k and ltr aimed there
+    elevation_deg: float | None = None  # the throw's release elevation (ThrowConfig's when None)
 
 
 @dataclass
@@ -87,7 +88,10 @@ def _measure_touchdown(sim, throw, mass: float, angle: float, record: GraspRecor
 def run_throw_bench(cfg: ThrowBenchConfig, ltr=None, cgtl=None, progress=None) -> dict:
     """Replay every grasp's throw with each reference (`ltr`: a LearnedThrowReference, `cgtl`:
     a CGTL-family policy with MTC-Net; a reference without its model is skipped)."""
-    sim = GraspThrowSimulator(SceneConfig(objects=cfg.objects))
+    scene = SceneConfig(objects=cfg.objects)
+    if cfg.elevation_deg is not None:
+        scene.throw.elevation_deg = cfg.elevation_deg
+    sim = GraspThrowSimulator(scene)
     rng = np.random.default_rng([cfg.seed, 7])
     records: list[GraspRecord] = []
     session = 0

@@ -15,7 +15,12 @@ and the labels range_error (3 values), lateral_error (3) and hindsight_speed (4)
 Re-recorded on 2026-12-22 a third time when evaluations began writing where each throw came
 down and rested (attempts.csv's touchdown_dx/dy and rest_dx/dy/dz, throw_truth's misses,
 bounce_outs and median_touchdown_offset): against the reference before, only those were new,
-and every other value matched within the tolerance below."""
+and every other value matched within the tolerance below.
+
+Re-recorded on 2026-12-24 when the throw's release elevation went from 45 to 31 degrees
+(`ThrowConfig.elevation_deg`; README, "A flatter release"): the evaluation's grasps, throws,
+hits and rates stayed the same (7 grasps, 2 hits of 12 attempts); the throws' speeds, release
+geometry, landings and the labels computed from them changed."""
 
 import json
 import math

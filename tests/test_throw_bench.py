@@ -27,8 +27,8 @@ def test_without_aim_beyond_the_bench_throws_the_references_alone_and_the_elevat
     result = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1))
     assert result["paired"] == {} and "true_k_beyond_tsr" not in result
     assert set(result["per_grasp"][0]["hits"]) == {"ideal", "true_k"}
-    flatter = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1, elevation_deg=31.0))
-    a, b = result["per_grasp"][0], flatter["per_grasp"][0]
+    steeper = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1, elevation_deg=45.0))
+    a, b = result["per_grasp"][0], steeper["per_grasp"][0]
     assert a["object"] == b["object"]  # the same grasp: the elevation changes the throw alone
-    # the target lies below the release, so a flatter release than 45 degrees needs less speed
-    assert b["ideal_speed"] < a["ideal_speed"]
+    # the target lies below the release, so the cell's 31 degrees need less speed than 45
+    assert a["ideal_speed"] < b["ideal_speed"]

@@ -43,13 +43,14 @@ def throws():
     for seed in range(5):
         sim, grasp = grasped_scene(100 + seed)
         target = sim.compartment_target(seed % 8)
-        out.append((sim, grasp, sim.throw(target, 1.1 * ideal_speed(sim, target), seed % 8)))
+        lever = sim.release_lever(target, grasp.held_offset)  # where the held centre will leave
+        out.append((sim, grasp, sim.throw(target, 1.1 * ideal_speed(sim, target), seed % 8), lever))
     return out
 
 
 def test_touchdown_is_where_the_object_first_touched_the_box(throws):
     errors = []
-    for sim, grasp, throw in throws:
+    for sim, grasp, throw, _ in throws:
         assert throw.touchdown.detected, throw.truth["object_name"]
         true = np.asarray(throw.truth["com_at_first_contact"])
         errors.append(np.linalg.norm(throw.touchdown.position - true))
@@ -61,12 +62,15 @@ def test_touchdown_is_where_the_object_first_touched_the_box(throws):
 
 def test_touchdown_labels_match_the_true_first_contact(throws):
     close = 0
-    for sim, grasp, throw in throws:
+    for sim, grasp, throw, lever in throws:
         points = np.stack([throw.touchdown.position, throw.truth["com_at_first_contact"],
                            throw.truth["rest_position"]])
-        labels = throw_labels(throw.executed_speed, throw.release_position, np.deg2rad(45.0),
-                              grasp.mass, points, throw.target)
-        close += int(abs(labels.k_bar[0] - labels.k_bar[1]) < 0.01
+        labels = throw_labels(throw.executed_speed, throw.release_position,
+                              np.deg2rad(sim.config.throw.elevation_deg), grasp.mass, points, throw.target,
+                              **lever)
+        # (at the cell's 31-degree release the descent is flatter than at 45, so a millimetre of
+        # touch-down error moves k-bar more: a steel rod's 6.7 mm gives 0.012 N s/m)
+        close += int(abs(labels.k_bar[0] - labels.k_bar[1]) < 0.015
                      and abs(labels.lateral_error[0] - labels.lateral_error[1]) < 0.01)
     assert close >= 4
 
@@ -94,9 +98,11 @@ def test_the_hindsight_speed_lands_a_replayed_throw_in_the_target():
         compartment = 5
         target = sim.compartment_target(compartment)
         snapshot = sim.snapshot()
+        lever = sim.release_lever(target, grasp.held_offset)  # where the held centre will leave
+        angle = np.deg2rad(sim.config.throw.elevation_deg)
         first = sim.throw(target, 0.95 * ideal_speed(sim, target), compartment)  # short: drag
-        labels = throw_labels(first.executed_speed, first.release_position, np.deg2rad(45.0),
-                              grasp.mass, first.touchdown.position, target)
+        labels = throw_labels(first.executed_speed, first.release_position, angle, grasp.mass,
+                              first.touchdown.position, target, **lever)
         if not np.isfinite(labels.hindsight_speed):  # no touch-down seen: nothing to replay
             continue
         assert labels.range_error < -0.02, (seed, labels.range_error)
@@ -104,8 +110,8 @@ def test_the_hindsight_speed_lands_a_replayed_throw_in_the_target():
         sim.restore(snapshot)
         again = sim.throw(target, float(labels.hindsight_speed), compartment)
         landed += int(again.truth["rest_compartment"] == compartment)
-        replayed = throw_labels(again.executed_speed, again.release_position, np.deg2rad(45.0),
-                                grasp.mass, again.touchdown.position, target)
+        replayed = throw_labels(again.executed_speed, again.release_position, angle, grasp.mass,
+                                again.touchdown.position, target, **lever)
         assert abs(replayed.range_error) < 0.03, (seed, replayed.range_error)
     assert landed >= 2
 

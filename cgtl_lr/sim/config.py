@@ -94,7 +94,10 @@ class ThrowConfig:
     p0_radius: float = 0.22  # horizontal distance of p0 from the base axis, toward the target
     p0_height: float = 0.14  # TCP height of p0 above the workbench [m]
     release_distance: float = 0.18  # c_d: distance along the throw line from p0 to r [m]
-    elevation_deg: float = 45.0  # release direction above the horizontal
+    # Release direction above the horizontal. The paper gives none; 45 until 2026-12-24. The box
+    # lies below the release, so a flatter throw reaches it slower and with a shorter flight:
+    # at 31 LTR hit 86.7 % of 360 replayed grasps against 81.7 % at 45 (README, "A flatter release").
+    elevation_deg: float = 31.0
     wind_up_deg: float = 40.0  # the wrist is cocked back this far at p0 and flicks forward
     acceleration_fraction: float = 0.7  # share of c_d spent accelerating (from rest at p0)
     follow_through: float = 0.06  # m of braking along the line after the release

@@ -367,7 +367,9 @@ def test_a_short_training_run_grasps_better_than_random_object_pixels(tmp_path):
                         episode=EpisodeConfig(max_attempts=10), scene=SceneConfig(num_objects=6),
                         policy=PolicyChoice(explore_random=0.25, explore_rotation=0.3), seed=2, progress=False))
     cfg = CGTLTrainConfig(dataset=DatasetRef("local/explore", str(root)), output_dir=str(tmp_path / "g"),
-                          offline_steps=150, online=OnlineConfig(attempts=0), checkpoint_every=1000,
+                          # 250, not 150, since the cell throws at 31 degrees: its recording's bins
+                          # differ, and at 150 the argmax lay on an object in 5 of the 12 (CI, xdist)
+                          offline_steps=250, online=OnlineConfig(attempts=0), checkpoint_every=1000,
                           log_every=50, progress=False)
     train_cgtl(cfg, METHOD_CONFIGS["g_ipe"]())
     policy = load_trained_policy(tmp_path / "g" / "checkpoints" / "last")

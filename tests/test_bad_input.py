@@ -99,6 +99,8 @@ def test_box_region_comes_from_the_cell_and_keeps_the_papers_splits():
      "policy.aim_height: expected one of ['floor', 'object_centre'], got 'roof'"),
     ("cgtl-eval", ["--policy.type=heuristic", "--policy.aim_beyond=0.3"],
      "policy.aim_beyond: expected metres in [-0.055, 0.055] (within half a compartment), got 0.3"),
+    ("cgtl-eval", ["--policy.type=heuristic", "--scene.noslip_iterations=-1"],
+     "scene.noslip_iterations: expected an integer >= 0, got -1"),
     ("cgtl-eval", ["--policy.type=heuristic", "--eval.attemps=3"],
      "--eval.attemps: not a flag of this command (did you mean --eval.attempts?)"),
     ("cgtl-record", ["--dataset.num_episodes=ten"],

@@ -255,6 +255,9 @@ def drop_poses(cfg: SceneConfig, objects: list[ObjectSpec], rng: np.random.Gener
 def build_cell(cfg: SceneConfig, objects: list[ObjectSpec], rng: np.random.Generator) -> Cell:
     spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     spec.option.timestep = cfg.timestep
+    if not isinstance(cfg.noslip_iterations, int) or cfg.noslip_iterations < 0:
+        raise ValueError(f"scene.noslip_iterations: expected an integer >= 0, got {cfg.noslip_iterations!r}")
+    spec.option.noslip_iterations = cfg.noslip_iterations
     spec.option.gravity = [0.0, 0.0, -GRAVITY]
     gripper = spec.actuator("gripper")
     gripper.gear[0] = cfg.gripper.grip_force

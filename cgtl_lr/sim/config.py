@@ -142,3 +142,9 @@ class SceneConfig:
     drop_height: float = 0.12  # objects are dropped from this high above the bin floor
     settle_time: float = 1.0  # s of simulation after the drop
     timestep: float = 0.002
+    # MuJoCo's noslip solver passes after the main solver (0: off). Soft contacts let a pinched
+    # object creep and spin out of the fingers: with the CGTL checkpoints on the seen objects
+    # 15 of 501 throws held nothing by the throw (lost on the way to p0); with 5 passes, 6 of
+    # 505. Not the default: it changes every contact, so the recordings and checkpoints made
+    # without it would no longer match their cell (README, Evaluation, "Objects lost on the way").
+    noslip_iterations: int = 0

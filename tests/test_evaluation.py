@@ -151,6 +151,7 @@ def test_heuristic_evaluation_writes_valid_metrics(tmp_path, split):
             dx, dy = float(r["touchdown_dx"]), float(r["touchdown_dy"])
             inside = max(abs(dx), abs(dy)) < SceneConfig().box.compartment_size / 2
             assert inside == (r["touchdown_compartment"] == r["target_compartment"])
+            assert abs(float(r["lever_forward"])) < 0.1  # the held centre's lever along the throw, m
         assert (tmp_path / split / "landings.png").stat().st_size > 1000
 
 

@@ -33,6 +33,9 @@ class Outcome:
     valid: bool = True
     landing_error: float = math.nan  # m, detected landing to the target centre
     grasp_offset_from_com: float = math.nan  # m, horizontal TCP distance from the object's CoM
+    # m, how far the held object's centre left ahead of the release point along the throw (the
+    # throw's lever_offset[0], measured from the wrist's torque): + throws farther per m/s
+    lever_forward: float = math.nan
     speed: float = math.nan  # executed release speed [m/s]
     overspeed: bool = False  # the request exceeded what the UR3's joint speeds allow
     target_compartment: int = -1

@@ -104,6 +104,7 @@ def outcome_of(attempt, round_index: int, box=None) -> Outcome:
         throw_success=thrown and attempt.throw_outcome.success, valid=attempt.valid,
         landing_error=attempt.throw_outcome.landing_error if thrown else math.nan,
         grasp_offset_from_com=offset,
+        lever_forward=float(attempt.throw_outcome.lever_offset[0]) if thrown else math.nan,
         speed=attempt.throw_outcome.executed_speed if thrown else math.nan,
         overspeed=attempt.throw_outcome.overspeed if thrown else False,
         target_compartment=int(attempt.target_compartment),

@@ -20,7 +20,11 @@ and every other value matched within the tolerance below.
 Re-recorded on 2026-12-24 when the throw's release elevation went from 45 to 31 degrees
 (`ThrowConfig.elevation_deg`; README, "A flatter release"): the evaluation's grasps, throws,
 hits and rates stayed the same (7 grasps, 2 hits of 12 attempts); the throws' speeds, release
-geometry, landings and the labels computed from them changed."""
+geometry, landings and the labels computed from them changed.
+
+Re-recorded on 2026-12-24 again when attempts.csv gained `lever_forward` (the held centre's
+offset ahead of the release point along the throw): with that column left out, every row of
+attempts.csv and every other value is the same."""
 
 import json
 import math

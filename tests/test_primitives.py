@@ -255,3 +255,28 @@ def test_an_off_centre_grasp_is_weighed_and_its_release_predicted(seen_objects, 
     assert np.linalg.norm(released - predicted) < 0.3 * np.linalg.norm(released - tool)  # ... and is predicted
     assert abs(lever["lever_offset"][0]) > 0.02  # the centre leaves ahead of r or behind it
 
+
+
+def test_the_fingers_let_go_while_the_tool_still_cruises(seen_objects):
+    """The cell's release: the fingers start to open `release_lead` before r and the tool
+    brakes `cruise_past_release` past it, so the pads clear the object about at r, before the
+    braking, and it leaves at the tool's speed. The old release (opening at r, braking at once)
+    let go past r while braking, and the object left slower."""
+    from cgtl_lr.sim.config import ThrowConfig
+
+    new = ThrowConfig()
+    old = ThrowConfig(release_lead=0.0, cruise_past_release=0.0, follow_through=0.06)
+    left, ratio = {}, {}
+    for name, throw_config in (("old", old), ("new", new)):
+        sim = grasped(seen_objects["wooden_block"], 1, throw=throw_config)
+        throw = sim.throw(sim.compartment_target(5), 1.3, 5)
+        release = throw.truth["release"]
+        elevation = np.deg2rad(throw_config.elevation_deg)
+        u = np.array([np.cos(elevation) * np.cos(throw.azimuth), np.cos(elevation) * np.sin(throw.azimuth),
+                      np.sin(elevation)])
+        left[name] = float((release["tcp"] - throw.release_position) @ u)  # m past r when it let go
+        ratio[name] = float(np.linalg.norm(release["velocity"]) / throw.executed_speed)
+    assert new.release_lead > 0.0 and new.cruise_past_release > 0.0
+    assert left["old"] > 0.002, left  # past r: the arm was braking
+    assert abs(left["new"]) < 0.005 and left["new"] < new.cruise_past_release, left
+    assert abs(ratio["new"] - 1.0) < abs(ratio["old"] - 1.0), ratio

@@ -189,6 +189,7 @@ class BoxRegion:
         from cgtl_lr.sim.simulator import HOME_Q
 
         t, scene = self.scene.throw, self.scene
+        t.check()
         direction = np.array([math.cos(azimuth), math.sin(azimuth)])
         p0 = np.array([*(t.p0_radius * direction), t.p0_height])
         seed = HOME_Q.copy()
@@ -202,7 +203,8 @@ class BoxRegion:
                 plan = planning.plan_throw(
                     q, p0, azimuth, 1.0, elevation=math.radians(t.elevation_deg),
                     release_distance=t.release_distance, acceleration_fraction=t.acceleration_fraction,
-                    follow_through=t.follow_through, max_speed=t.max_speed, dt=scene.timestep,
+                    follow_through=t.follow_through, cruise_past=t.cruise_past_release, max_speed=t.max_speed,
+                    dt=scene.timestep,
                     tool_offset=self.tcp_offset)
             except planning.PlanningError:
                 continue

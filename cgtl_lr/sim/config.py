@@ -100,7 +100,15 @@ class ThrowConfig:
     elevation_deg: float = 31.0
     wind_up_deg: float = 40.0  # the wrist is cocked back this far at p0 and flicks forward
     acceleration_fraction: float = 0.7  # share of c_d spent accelerating (from rest at p0)
-    follow_through: float = 0.06  # m of braking along the line after the release
+    # How the fingers let go (README, "Letting go while the tool cruises"; until 2026-12-24 they
+    # started to open as the tool reached r and the arm braked over 0.06 m at once: the pads,
+    # 2-8 ms from clearing the object, dragged it, 1.4 % slower, and 6-9 % of throws were hit
+    # again by the fingers). Now they start `release_lead` s (beyond the command latency) before
+    # r, so that the object leaves about at r; the tool keeps its speed `cruise_past_release` m
+    # past r and brakes over `follow_through` m.
+    release_lead: float = 0.005
+    cruise_past_release: float = 0.015
+    follow_through: float = 0.10
     max_speed: float = 4.0  # never command more than this [m/s]
     flight_timeout: float = 1.6  # s to wait for the object to land and settle
     # The landing is the image difference's region where the box camera's burst last saw the
@@ -116,6 +124,17 @@ class ThrowConfig:
     # also gave throws that left the box a compartment. Over 16 evaluations whose physics it
     # does not change it agreed with the truth in 8 throws more and 29 fewer (README, Evaluation).
     landing_fallback: bool = False
+
+    def check(self) -> None:
+        """Raise a one-line ValueError naming the release field that cannot be thrown with."""
+        cruise = (1.0 - self.acceleration_fraction) * self.release_distance / self.max_speed  # s, at the fastest
+        if not (isinstance(self.release_lead, (int, float)) and 0.0 <= self.release_lead <= cruise):
+            raise ValueError(f"scene.throw.release_lead: expected seconds in [0, {cruise:.4f}] (the cruise "
+                             f"before r at max_speed), got {self.release_lead!r}")
+        if not (isinstance(self.cruise_past_release, (int, float)) and self.cruise_past_release >= 0.0):
+            raise ValueError(f"scene.throw.cruise_past_release: expected metres >= 0, got {self.cruise_past_release!r}")
+        if not (isinstance(self.follow_through, (int, float)) and self.follow_through > 0.0):
+            raise ValueError(f"scene.throw.follow_through: expected metres > 0, got {self.follow_through!r}")
 
 
 @dataclass

@@ -215,10 +215,11 @@ def throw_path(q_p0, p0, direction, length: float, tool_offset, step: float = 0.
 def plan_throw(q_p0, p0, azimuth: float, speed: float, *, elevation: float,
                release_distance: float, acceleration_fraction: float, follow_through: float,
                max_speed: float, dt: float, tool_offset,
-               release_lead_time: float = 0.0, path=None) -> ThrowPlan:
+               release_lead_time: float = 0.0, cruise_past: float = 0.0, path=None) -> ThrowPlan:
     """The paper's throw: constant Cartesian acceleration from rest at p0, constant speed to
-    the release point r at distance c_d along the throw line, then braking over
-    `follow_through` metres (Eqs. 1-3; the line rises at `elevation` toward azimuth alpha).
+    the release point r at distance c_d along the throw line and `cruise_past` metres beyond
+    it, then braking over `follow_through` metres (Eqs. 1-3; the line rises at `elevation`
+    toward azimuth alpha). The gripper's open event comes `release_lead_time` before r.
 
     Joint speeds scale with the tool speed along a fixed path, so the largest tool speed the
     arm can reach is computed exactly from dq/ds; a faster request is executed at that speed
@@ -227,13 +228,14 @@ def plan_throw(q_p0, p0, azimuth: float, speed: float, *, elevation: float,
     u = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
                   np.sin(elevation)])
     s_acc = acceleration_fraction * release_distance
-    length = release_distance + follow_through
+    s_brake = release_distance + cruise_past  # where the braking starts
+    length = s_brake + follow_through
     # (`path`: throw_path's (s, q, dq) for these arguments, computed already)
     s, q_path, dq_path = path if path is not None else throw_path(q_p0, p0, u, length, tool_offset)
     # Speed profile shape (s-dot / v) along the path: sqrt ramp, cruise, braking.
     shape = np.where(s < s_acc, np.sqrt(np.clip(s / s_acc, 0, 1)),
-                     np.where(s <= release_distance, 1.0,
-                              np.sqrt(np.clip(1 - (s - release_distance) / follow_through, 0, 1))))
+                     np.where(s <= s_brake, 1.0,
+                              np.sqrt(np.clip(1 - (s - s_brake) / follow_through, 0, 1))))
     ratio = np.abs(dq_path) / kin.JOINT_SPEED_LIMITS  # joint speed / limit per unit tool speed
     max_feasible = float(1.0 / np.max(ratio * shape[:, None]))
     requested = float(speed)
@@ -242,7 +244,7 @@ def plan_throw(q_p0, p0, azimuth: float, speed: float, *, elevation: float,
 
     a = executed**2 / (2 * s_acc)
     t_acc = executed / a
-    t_cruise = (release_distance - s_acc) / executed
+    t_cruise = (s_brake - s_acc) / executed
     b = executed**2 / (2 * follow_through)
     t_brake = executed / b
     total = t_acc + t_cruise + t_brake
@@ -257,7 +259,8 @@ def plan_throw(q_p0, p0, azimuth: float, speed: float, *, elevation: float,
     q = np.column_stack([np.interp(st, s, q_path[:, j]) for j in range(6)])
     dq = np.column_stack([np.interp(st, s, dq_path[:, j]) for j in range(6)])
     qd = dq * sdt[:, None]
-    release_index = min(int(np.searchsorted(t, t_acc + t_cruise - 1e-12)), len(t) - 1)
+    t_release = t_acc + (release_distance - s_acc) / executed
+    release_index = min(int(np.searchsorted(t, t_release - 1e-12)), len(t) - 1)
     events = {"release": release_index,
               "open_gripper": max(0, release_index - int(round(release_lead_time / dt)))}
     k_rel = int(np.searchsorted(s, release_distance))

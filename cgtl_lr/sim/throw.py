@@ -92,6 +92,7 @@ class ThrowPrimitive:
                  contacts: GripContacts, config: SceneConfig, stopwatch: Stopwatch):
         self.dynamics, self.wrist, self.views, self.contacts = dynamics, wrist, views, contacts
         self.config, self.stopwatch = config, stopwatch
+        config.throw.check()
         self._planned = None  # (key, q_p0, path) of the last throw planned (_p0_and_path)
 
     def __call__(self, target, speed, target_compartment: int = -1) -> ThrowResult:
@@ -118,7 +119,8 @@ class ThrowPrimitive:
                 q_p0, geo["p0"], geo["azimuth"], speed, elevation=geo["elevation"],
                 release_distance=t.release_distance, acceleration_fraction=t.acceleration_fraction,
                 follow_through=t.follow_through, max_speed=t.max_speed, dt=dyn.dt,
-                tool_offset=cell.tcp_offset, release_lead_time=cfg.gripper.command_latency, path=path,
+                tool_offset=cell.tcp_offset, release_lead_time=cfg.gripper.command_latency + t.release_lead,
+                cruise_past=t.cruise_past_release, path=path,
             )
         trace: list[np.ndarray] = []
         release_state: dict = {}
@@ -227,12 +229,13 @@ class ThrowPrimitive:
         for a throw planned from the arm's configuration now; the last one is kept, so that
         the throw that follows a `release_lever` does not plan it again."""
         t, cell = self.config.throw, self.dynamics.cell
-        key = (tuple(np.round(geo["release"], 9)), tuple(np.round(self.dynamics.arm_q_target, 12)))
+        length = t.release_distance + t.cruise_past_release + t.follow_through
+        key = (tuple(np.round(geo["release"], 9)), tuple(np.round(self.dynamics.arm_q_target, 12)), length)
         if self._planned is None or self._planned[0] != key:
             q_p0 = self._p0_configuration(geo)
             elev, az = geo["elevation"], geo["azimuth"]
             u = np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
-            path = planning.throw_path(q_p0, geo["p0"], u, t.release_distance + t.follow_through, cell.tcp_offset)
+            path = planning.throw_path(q_p0, geo["p0"], u, length, cell.tcp_offset)
             self._planned = (key, q_p0, path)
         return self._planned[1], self._planned[2]
 

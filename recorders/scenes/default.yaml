@@ -15,6 +15,6 @@ sensor: {force_noise_std: 0.004, torque_noise_std: 0.0002, force_bias: [0.35, -0
          torque_bias: [0.01, -0.015, 0.004], samples: 15}
 gripper: {grip_force: 30.0, command_latency: 0.03, open_width: 0.085}
 throw: {p0_radius: 0.22, p0_height: 0.14, release_distance: 0.18, elevation_deg: 31.0,
-        wind_up_deg: 40.0, acceleration_fraction: 0.7, follow_through: 0.06, max_speed: 4.0,
-        landing_follow: true}
+        wind_up_deg: 40.0, acceleration_fraction: 0.7, release_lead: 0.005,
+        cruise_past_release: 0.015, follow_through: 0.10, max_speed: 4.0, landing_follow: true}
 drag: {enabled: true}

@@ -84,11 +84,12 @@ def test_box_has_eight_compartments_outside_the_reach(cluttered):
     assert box.compartment_of(centres[0, :2] + [0, -0.2]) == -1
 
 
-def test_the_noslip_solver_is_off_by_default_and_reaches_the_model_when_asked():
+def test_the_noslip_solver_is_on_by_default_and_its_passes_reach_the_model():
     from cgtl_lr.sim.cell import build_cell
     from cgtl_lr.sim.objects import load_object_set
 
     objects = load_object_set("seen")[:1]
-    assert build_cell(SceneConfig(num_objects=1), objects, np.random.default_rng(0)).model.opt.noslip_iterations == 0
-    cell = build_cell(SceneConfig(num_objects=1, noslip_iterations=5), objects, np.random.default_rng(0))
-    assert cell.model.opt.noslip_iterations == 5
+    assert build_cell(SceneConfig(num_objects=1), objects, np.random.default_rng(0)).model.opt.noslip_iterations == 5
+    for passes in (0, 3):
+        cell = build_cell(SceneConfig(num_objects=1, noslip_iterations=passes), objects, np.random.default_rng(0))
+        assert cell.model.opt.noslip_iterations == passes

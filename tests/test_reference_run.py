@@ -24,7 +24,14 @@ geometry, landings and the labels computed from them changed.
 
 Re-recorded on 2026-12-24 again when attempts.csv gained `lever_forward` (the held centre's
 offset ahead of the release point along the throw): with that column left out, every row of
-attempts.csv and every other value is the same."""
+attempts.csv and every other value is the same.
+
+Re-recorded on 2026-12-24 a third time when the release changed (the fingers open 5 ms before
+r, the tool cruises 15 mm past it and brakes over 0.10 m: `ThrowConfig.release_lead`,
+`cruise_past_release`, `follow_through`; README, "Letting go while the tool cruises"): the
+evaluation's grasps and throws stayed the same (7 of 12 attempts), hits went from 2 to 3; the
+throws' wrench traces, releases, landings and labels changed, and what followed the first throw
+in each bin (the wrench and mass readings of later attempts, the seventh grasp's object)."""
 
 import json
 import math

@@ -164,6 +164,7 @@ class SceneConfig:
     # MuJoCo's noslip solver passes after the main solver (0: off). Soft contacts let a pinched
     # object creep and spin out of the fingers: with the CGTL checkpoints on the seen objects
     # 15 of 501 throws held nothing by the throw (lost on the way to p0); with 5 passes, 6 of
-    # 505. Not the default: it changes every contact, so the recordings and checkpoints made
-    # without it would no longer match their cell (README, Evaluation, "Objects lost on the way").
-    noslip_iterations: int = 0
+    # 505. The default since 2026-12-24, 22:45, with the new release (README, Evaluation,
+    # "Objects lost on the way"): heuristic throws at the true k replayed from the same states
+    # rest in the target in 18 more and 2 fewer of 300.
+    noslip_iterations: int = 5

@@ -7,7 +7,7 @@ bin: {center: [0.30, 0.0], inner_size: 0.28, wall_height: 0.06, wall_thickness: 
 box: {center: [0.0, 0.70], floor_z: -0.30, yaw_deg: 0.0, rows: 2, columns: 4,
       compartment_size: 0.11, wall_height: 0.07, wall_thickness: 0.008}
 box_offset: [0.0, 0.0]
-noslip_iterations: 0  # MuJoCo noslip passes (0: off; README, "Objects lost on the way to p0")
+noslip_iterations: 5  # MuJoCo noslip passes (0: off; README, "Objects lost on the way to p0")
 camera: {heightmap_size: 224, heightmap_camera_height: 0.6, landing_size: 224,
          landing_camera_height: 1.1, landing_fovy_deg: 30.0, depth_noise_std: 0.0,
          burst_rate: 500.0, burst_duration: 1.2, burst_size: 160}

@@ -31,7 +31,10 @@ r, the tool cruises 15 mm past it and brakes over 0.10 m: `ThrowConfig.release_l
 `cruise_past_release`, `follow_through`; README, "Letting go while the tool cruises"): the
 evaluation's grasps and throws stayed the same (7 of 12 attempts), hits went from 2 to 3; the
 throws' wrench traces, releases, landings and labels changed, and what followed the first throw
-in each bin (the wrench and mass readings of later attempts, the seventh grasp's object)."""
+in each bin (the wrench and mass readings of later attempts, the seventh grasp's object).
+Re-recorded right after with MuJoCo's noslip solver on by default (`SceneConfig.
+noslip_iterations` 5): every contact changes, so every value after the first drop may; the
+evaluation's 12 attempts grasped 4 (7 before) and hit 2 of them."""
 
 import json
 import math

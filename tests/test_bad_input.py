@@ -54,8 +54,8 @@ def test_eval_refuses_an_object_set_holding_an_object_larger_than_the_bin(tmp_pa
 
 @pytest.mark.parametrize("offset, words", [
     ("[nan, 0]", ["eval.box_offset", "finite"]),
-    ("[0, -0.6]", ["eval.box_offset", "workbench", "expected dy in", "[-0.12, 0.53]"]),
-    ("[5, 0]", ["eval.box_offset", "out of throwing range", "2.06 m/s", "expected dx in"]),
+    ("[0, -0.6]", ["eval.box_offset", "workbench", "expected dy in", "[-0.12, 0.50]"]),
+    ("[5, 0]", ["eval.box_offset", "out of throwing range", "2.01 m/s", "expected dx in"]),
 ])
 def test_eval_refuses_a_box_pose_outside_the_cells_region(tmp_path, offset, words):
     out = run_cli("cgtl-eval", "--policy.type=heuristic", "--eval.split=custom",
@@ -75,7 +75,8 @@ def test_box_region_comes_from_the_cell_and_keeps_the_papers_splits():
     # compartment must be in drag-free range.
     far = region.layout((0.0, 0.30), 0.0)
     needed = [region.ideal_speed(far.compartment_center(i)) for i in range(far.num_compartments)]
-    assert region.max_speed == pytest.approx(2.06, abs=0.01)  # along the 31° line (2.31 along 45°)
+    # along the 31° line with 1.5 cm of cruise past r (2.06 without it, 2.31 along 45°)
+    assert region.max_speed == pytest.approx(2.01, abs=0.01)
     assert min(needed) < region.max_speed and max(needed) > 0.85 * region.max_speed
     with pytest.raises(ValueError, match=r"eval.box_yaw_deg: expected a finite number"):
         make_split("custom", objects="seen", box_yaw_deg=float("inf"))

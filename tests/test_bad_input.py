@@ -106,6 +106,8 @@ def test_box_region_comes_from_the_cell_and_keeps_the_papers_splits():
      "scene.throw.release_lead: expected seconds in [0, 0.0135] (the cruise before r at max_speed), got 0.05"),
     ("cgtl-eval", ["--policy.type=heuristic", "--scene.throw.follow_through=0"],
      "scene.throw.follow_through: expected metres > 0, got 0.0"),
+    ("cgtl-eval", ["--policy.type=heuristic", "--scene.throw.centre_forward=sometimes"],
+     "scene.throw.centre_forward: expected one of never, beyond_reach, always, got 'sometimes'"),
     ("cgtl-eval", ["--policy.type=heuristic", "--eval.attemps=3"],
      "--eval.attemps: not a flag of this command (did you mean --eval.attempts?)"),
     ("cgtl-record", ["--dataset.num_episodes=ten"],

@@ -325,8 +325,16 @@ def test_the_far_study_table_reads_each_methods_stick_grasps(tmp_path):
                 "tsr": {"mean": 0.5}}
 
     results = {"cgtl": {"seen": split(0.01, 5), "far_position": split(0.03, 5)}}
-    offsets = {"cgtl": {"near": [0.010, 0.012, 0.008, 0.011, 0.009], "far": [0.030, 0.034, 0.028, 0.031, 0.033]}}
+    offsets = {"cgtl": {"near": [0.010, 0.012, 0.008, 0.011, 0.009], "far": [0.030, 0.034, 0.028, 0.031, 0.033],
+                        # signed: the held centre behind the release point near, ahead far
+                        "near_ahead": [-0.01, -0.02, 0.0, -0.01, -0.01], "far_ahead": [0.02, 0.03, 0.02, 0.04, 0.03]}}
     far_study(results, tmp_path / "far.png", tmp_path / "far.md", offsets)
     row = (tmp_path / "far.md").read_text().splitlines()[2]
     assert row.startswith("| CGTL | 5 | 1.0 cm | 5 | 3.0 cm |"), row
-    assert "+2.1 cm" in row and "(larger than its interval)" in row
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[6].startswith("+2.1 cm") and cells[6].endswith("(larger than its interval)"), cells
+    assert cells[7:9] == ["-1.0 cm", "+2.8 cm"], cells
+    assert cells[9].startswith("+3.8 cm") and cells[9].endswith("(larger than its interval)"), cells
+    offsets["cgtl"]["far_ahead"] = [0.01, -0.03, 0.0, -0.02, 0.01]  # the same mix far as near
+    far_study(results, tmp_path / "far.png", tmp_path / "far.md", offsets)
+    assert (tmp_path / "far.md").read_text().splitlines()[2].endswith("(within its interval) |")

@@ -251,6 +251,34 @@ def test_an_off_centre_grasp_is_weighed_and_its_release_predicted(seen_objects, 
 
 
 
+def test_holding_the_centre_forward_turns_the_wrist_so_that_either_end_grasp_throws_farther(seen_objects):
+    """`throw.centre_forward`: of the two wrist turns at p0, the one that holds the measured
+    centre ahead of the tool point. Grasped 45 mm either side of its middle, the rod leaves
+    with its centre ahead of r ("always") and lands farther than with the turn that holds it
+    behind; the nearer turn ("never") holds one of the two grasps behind. "beyond_reach" (the
+    default) turns only for a target a drag-free throw with the nearer turn cannot reach."""
+    rod = seen_objects["steel_rod"]
+    ahead, landed = {}, {}
+    for mode in ("never", "always"):
+        for offset_mm in (-45, 45):
+            sim, grasp = rod_held_off_centre(rod, offset_mm)
+            sim.config.throw.centre_forward = mode
+            target = sim.compartment_target(6)
+            ahead[mode, offset_mm] = sim.release_lever(target, grasp.held_offset)["lever_offset"][0]
+            landed[mode, offset_mm] = np.linalg.norm(sim.throw(target, 1.35, 6).truth["com_at_first_contact"][:2])
+    assert min(ahead["always", -45], ahead["always", 45]) > 0.02, ahead
+    assert min(ahead["never", -45], ahead["never", 45]) < -0.02, ahead  # the nearer turn holds one behind
+    behind = min((-45, 45), key=lambda mm: ahead["never", mm])
+    assert landed["always", behind] > landed["never", behind] + 0.03, landed
+    other = 45 if behind == -45 else -45
+    assert landed["always", other] == pytest.approx(landed["never", other], abs=0.005), landed  # the same turn
+    sim, grasp = rod_held_off_centre(rod, behind)
+    assert sim.config.throw.centre_forward == "beyond_reach"
+    near, far = sim.compartment_target(6), sim.compartment_target(6) + np.array([0.0, 0.45, 0.0])
+    assert sim.release_lever(near, grasp.held_offset)["lever_offset"][0] == pytest.approx(ahead["never", behind])
+    assert sim.release_lever(far, grasp.held_offset)["lever_offset"][0] > 0.02  # out of the nearer turn's reach
+
+
 def test_the_fingers_let_go_while_the_tool_still_cruises(seen_objects):
     """The cell's release: the fingers start to open `release_lead` before r and the tool
     brakes `cruise_past_release` past it, so the pads clear the object about at r, before the

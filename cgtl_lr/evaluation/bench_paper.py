@@ -355,11 +355,17 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
 
 
 def stick_offsets(out: Path, results: dict) -> dict:
-    """{method: {"near" | "far": grasp offsets from the CoM [m]}}: each grasp of a stick-shaped
-    object in the method's seen and far_position evaluations (their attempts.csv)."""
+    """{method: {"near" | "far": grasp offsets from the CoM [m], "near_ahead" | "far_ahead":
+    how far the held centre left ahead of the release point [m] (attempts.csv's signed
+    `lever_forward`, from the wrist's torque: + throws farther)}}: each grasp (each throw,
+    for the signed one) of a stick-shaped object in the method's seen and far_position
+    evaluations."""
     import csv
 
     from cgtl_lr.evaluation.figures import stick_objects
+
+    def finite(rows, key):
+        return [float(r[key]) for r in rows if r["object"] in sticks and r.get(key, "") not in ("", "nan")]
 
     sticks, found = stick_objects(), {}
     for method, by_split in results.items():
@@ -369,8 +375,8 @@ def stick_offsets(out: Path, results: dict) -> dict:
         for label, split in (("near", "seen"), ("far", "far_position")):
             path = out / "methods" / method / f"eval_{split}" / "attempts.csv"
             rows = list(csv.DictReader(path.open())) if path.is_file() else []
-            found[method][label] = [float(r["grasp_offset_from_com"]) for r in rows
-                                    if r["object"] in sticks and r["grasp_offset_from_com"] not in ("", "nan")]
+            found[method][label] = finite(rows, "grasp_offset_from_com")
+            found[method][f"{label}_ahead"] = finite(rows, "lever_forward")
     return found
 
 

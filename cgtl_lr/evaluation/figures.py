@@ -105,10 +105,12 @@ def stick_objects() -> set[str]:
 
 
 def far_study(results: dict, path: Path, table_path: Path | None = None, offsets: dict | None = None) -> Path:
-    """Where each method grasps stick-shaped objects (distance from the centre of mass) with
-    the box near (seen split) and far (far_position), and how many of those throws hit.
-    `offsets` {method: {"near" | "far": [m, ...]}}: each grasp's offset, for the shift's 95 %
-    interval (`metrics.mean_shift`) in the table."""
+    """Where each method grasps stick-shaped objects with the box near (seen split) and far
+    (far_position): the grasp's distance from the centre of mass, and how far the held centre
+    left ahead of the release point (signed: + throws farther at the same speed, README "What
+    an off-centre grasp gives"), with how many of those throws hit. `offsets` {method: {"near"
+    | "far" | "near_ahead" | "far_ahead": [m, ...]}} (`bench_paper.stick_offsets`): each
+    grasp's, for the far - near shifts' 95 % intervals (`metrics.mean_shift`) in the table."""
     from cgtl_lr.evaluation.metrics import mean_shift
 
     sticks = stick_objects()
@@ -126,35 +128,63 @@ def far_study(results: dict, path: Path, table_path: Path | None = None, offsets
             row[f"{label}_stick_grasps"] = grasps
             row[f"{label}_offset_cm"] = 100 * sum(weighted) / grasps if grasps and weighted else math.nan
             row[f"{label}_tsr"] = (by_split[split]["tsr"]["mean"])
-        mine = (offsets or {}).get(method)
-        row["shift"] = mean_shift(mine["near"], mine["far"]) if mine else None
+        mine = (offsets or {}).get(method) or {}
+        row["shift"] = mean_shift(mine["near"], mine["far"]) if "near" in mine else None
+        row["ahead"] = mean_shift(mine["near_ahead"], mine["far_ahead"]) if "near_ahead" in mine else None
+        row["ahead_sem"] = {side: 100 * _sem(mine.get(f"{side}_ahead", [])) for side in ("near", "far")}
         rows.append(row)
     if not rows:
         raise ValueError("far study: no method was evaluated on both the seen and the far_position split")
-    fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(rows) + 2), 3.6))
+    fig, axes = plt.subplots(2, 1, figsize=(max(5.0, 0.9 * len(rows) + 2), 6.4), sharex=True)
     x = np.arange(len(rows))
-    near = [r["near_offset_cm"] for r in rows]
-    far = [r["far_offset_cm"] for r in rows]
-    ax.bar(x - 0.2, np.nan_to_num(near), 0.4, label="box near (seen split)")
-    ax.bar(x + 0.2, np.nan_to_num(far), 0.4, label="box 30 cm farther")
-    ax.set_xticks(x, [r["method"] for r in rows], rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("grasp distance from the CoM [cm]")
-    ax.set_title(f"Stick-shaped objects ({', '.join(sorted(sticks))}): where each method grasps", fontsize=9)
-    ax.legend(fontsize=8)
+    names = [r["method"] for r in rows]
+    for ax, key, label in ((axes[0], "offset_cm", "grasp distance from the CoM [cm]"),
+                           (axes[1], "ahead", "held centre ahead of the release point [cm]")):
+        for dx, side, legend in ((-0.2, "near", "box near (seen split)"), (0.2, "far", "box 30 cm farther")):
+            if key == "offset_cm":
+                values, errors = [r[f"{side}_offset_cm"] for r in rows], None
+            else:
+                values = [100 * r["ahead"]["before" if side == "near" else "after"] if r["ahead"] else math.nan
+                          for r in rows]
+                errors = [r["ahead_sem"][side] for r in rows]
+            ax.bar(x + dx, np.nan_to_num(values), 0.4, yerr=None if errors is None else np.nan_to_num(errors),
+                   label=legend, capsize=2)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_ylabel(label, fontsize=8)
+    axes[1].set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Stick-shaped objects ({', '.join(sorted(sticks))}): where each method grasps", fontsize=9)
     save_figure(fig, path, dpi=120)
     if table_path is not None:
         lines = ["| method | near: stick grasps | near: offset from CoM | far: stick grasps | "
-                 "far: offset from CoM | far: TSR | far − near [95 % interval] |", "|---|---|---|---|---|---|---|"]
+                 "far: offset from CoM | far: TSR | far − near [95 % interval] | near: centre ahead | "
+                 "far: centre ahead | far − near, centre ahead [95 % interval] |", "|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
-            shift = r["shift"]
-            moved = "–" if shift is None or _nan(shift["diff"]) else (
-                f"{100 * shift['diff']:+.1f} cm [{100 * shift['ci95'][0]:+.1f}, {100 * shift['ci95'][1]:+.1f}]"
-                + (" (larger than its interval)" if shift["holds"] else " (within its interval)"))
+            ahead = r["ahead"]
             lines.append(f"| {r['method']} | {r['near_stick_grasps']} | {_cm(r['near_offset_cm'])} | "
                          f"{r['far_stick_grasps']} | {_cm(r['far_offset_cm'])} | "
-                         f"{'–' if r['far_tsr'] is None else f'{100 * r['far_tsr']:.1f}%'} | {moved} |")
+                         f"{'–' if r['far_tsr'] is None else f'{100 * r['far_tsr']:.1f}%'} | {_moved(r['shift'])} | "
+                         f"{_signed_cm(ahead, 'before')} | {_signed_cm(ahead, 'after')} | {_moved(ahead)} |")
         table_path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _moved(shift: dict | None) -> str:
+    """A far - near shift (`metrics.mean_shift`, metres) as the far study's table writes it."""
+    if shift is None or _nan(shift["diff"]):
+        return "–"
+    return (f"{100 * shift['diff']:+.1f} cm [{100 * shift['ci95'][0]:+.1f}, {100 * shift['ci95'][1]:+.1f}]"
+            + (" (larger than its interval)" if shift["holds"] else " (within its interval)"))
+
+
+def _signed_cm(shift: dict | None, side: str) -> str:
+    value = math.nan if shift is None else 100 * shift[side]
+    return "–" if _nan(value) else f"{value:+.1f} cm"
+
+
+def _sem(values) -> float:
+    """The standard error of a mean; NaN with fewer than two values."""
+    return float(np.std(values, ddof=1) / math.sqrt(len(values))) if len(values) > 1 else math.nan
 
 
 def orderings_figure(rows: list[dict], path: Path) -> Path:

@@ -87,6 +87,9 @@ class GraspConfig:
     close_time: float = 0.4  # s at most for the fingers to close (they stop on the object)
 
 
+CENTRE_FORWARD = ("never", "beyond_reach", "always")  # ThrowConfig.centre_forward's choices
+
+
 @dataclass
 class ThrowConfig:
     """The paper's throw t = (r, v, p0, alpha), Eqs. 1-3."""
@@ -124,6 +127,16 @@ class ThrowConfig:
     # also gave throws that left the box a compartment. Over 16 evaluations whose physics it
     # does not change it agreed with the truth in 8 throws more and 29 fewer (README, Evaluation).
     landing_fallback: bool = False
+    # Of the two wrist turns that put the fingers across the throw, which one: the nearer in
+    # joint space ("never"), or the one that holds the object's centre ahead of the tool point,
+    # as the wrist's torque measured it after the lift, so that an off-centre grasp throws
+    # farther at the same speed (the paper's Fig. 8): for every throw ("always"), or only where
+    # a drag-free throw with the nearer turn needs more than `throw.CENTRE_FORWARD_REACH` of the
+    # arm's fastest ("beyond_reach"). A centre within `throw.CENTRE_FORWARD_MIN_OFFSET` of the
+    # tool point keeps the nearer turn. Replayed at the true k, 150 heuristic grasps (README,
+    # "Holding the centre forward"): "always" 54.7 -> 60.7 % at the far position, but 88.7 ->
+    # 86.0 % at the box's own.
+    centre_forward: str = "beyond_reach"
 
     def check(self) -> None:
         """Raise a one-line ValueError naming the release field that cannot be thrown with."""
@@ -135,6 +148,9 @@ class ThrowConfig:
             raise ValueError(f"scene.throw.cruise_past_release: expected metres >= 0, got {self.cruise_past_release!r}")
         if not (isinstance(self.follow_through, (int, float)) and self.follow_through > 0.0):
             raise ValueError(f"scene.throw.follow_through: expected metres > 0, got {self.follow_through!r}")
+        if self.centre_forward not in CENTRE_FORWARD:
+            raise ValueError(f"scene.throw.centre_forward: expected one of {', '.join(CENTRE_FORWARD)}, "
+                             f"got {self.centre_forward!r}")
 
 
 @dataclass

@@ -122,6 +122,7 @@ class GraspThrowSimulator:
     def grasp(self, pixel, rotation_index) -> GraspResult:
         """Top-down grasp g = (u, phi): approach, descend, close, lift, weigh."""
         result = self._grasp(pixel, rotation_index)
+        self._throw.held_offset = np.asarray(result.held_offset, float).copy()  # what the throw will hold
         self._after_attempt_step()
         return result
 
@@ -149,12 +150,13 @@ class GraspThrowSimulator:
         """The session's state now: `restore(snapshot)` returns to it, so the same action can
         be tried again from the same moment (e.g. one grasped object thrown at several speeds)."""
         return {"dynamics": self.dynamics.snapshot(), "rng": self._rng.bit_generator.state,
-                "in_bin": self.in_bin.copy()}
+                "in_bin": self.in_bin.copy(), "held_offset": self._throw.held_offset.copy()}
 
     def restore(self, snapshot: dict) -> None:
         self.dynamics.restore(snapshot["dynamics"])
         self._rng.bit_generator.state = snapshot["rng"]
         self.in_bin = snapshot["in_bin"].copy()
+        self._throw.held_offset = snapshot["held_offset"].copy()
         self.views.forget()
 
     # --------------------------------------------------------------- sensing

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cgtl_lr.physics import flight_time
+from cgtl_lr.physics import flight_time, held_release, release_speed
 from cgtl_lr.sim import kinematics as kin
 from cgtl_lr.sim import planning
 from cgtl_lr.sim.actions import validate_speed
@@ -32,6 +32,12 @@ REST_SPEED = 0.02  # m/s: a landed object slower than this ...
 REST_CHECK_EVERY = 25  # ... at this many steps' interval ...
 REST_CHECKS = 3  # ... this many times in a row is at rest
 TOUCHDOWN_LOOK_BEFORE = 0.10  # s before a drag-free throw's arrival the burst is looked at
+CENTRE_FORWARD_MIN_OFFSET = 0.01  # m: a held centre nearer the tool point keeps the nearer wrist turn
+# "beyond_reach" turns the centre forward where a drag-free throw with the nearer turn needs more
+# than this share of the arm's fastest along the line: the drag the planner does not know adds
+# to it (replayed at the true k, the box's own throws needed at most 0.73 of the fastest (95th
+# percentile), those to the far position 0.85-1.2; README, "Holding the centre forward")
+CENTRE_FORWARD_REACH = 0.85
 
 
 def landing_search(t: ThrowConfig, touchdown: TouchdownDetection, follow) -> np.ndarray | None:
@@ -94,6 +100,9 @@ class ThrowPrimitive:
         self.config, self.stopwatch = config, stopwatch
         config.throw.check()
         self._planned = None  # (key, q_p0, path) of the last throw planned (_p0_and_path)
+        # (3,) [m] the held object's centre minus the tool point, world frame, as the cell
+        # measured it after the grasp's lift (GraspResult.held_offset); NaN: not known
+        self.held_offset = np.full(3, np.nan)
 
     def __call__(self, target, speed, target_compartment: int = -1) -> ThrowResult:
         """Throw the held object toward `target` at release speed ||v|| = `speed` [m/s]."""
@@ -206,15 +215,20 @@ class ThrowPrimitive:
         gripper turns on its way (the wrist's flick, `planning.throw_path`), and the turn moves
         and speeds up an off-centre grasp's object. NaN where the throw cannot be planned.
         The robot's own kinematics: a real cell's planner gives the same."""
-        cell, t = self.dynamics.cell, self.config.throw
-        geo = throw_geometry(t, np.asarray(target, float))
+        geo = throw_geometry(self.config.throw, np.asarray(target, float))
         offset = np.asarray(offset, float)
         if not np.isfinite(offset).all():
             return {"lever_offset": np.full(3, np.nan), "lever_velocity": np.full(3, np.nan)}
         try:
-            q_p0, (s, q_path, dq_path) = self._p0_and_path(geo)
+            _, path = self._p0_and_path(geo)
         except (planning.PlanningError, np.linalg.LinAlgError):
             return {"lever_offset": np.full(3, np.nan), "lever_velocity": np.full(3, np.nan)}
+        return self._lever(geo, path, offset)
+
+    def _lever(self, geo: dict, path, offset: np.ndarray) -> dict:
+        """`release_lever` along a planned joint path (throw_path's (s, q, dq))."""
+        cell, t = self.dynamics.cell, self.config.throw
+        s, q_path, dq_path = path
         az = geo["azimuth"]
         hold = kin.tool_pose(self.dynamics.arm_q_target, cell.tcp_offset)[:3, :3]
         k = min(int(np.searchsorted(s, t.release_distance)), len(s) - 1)  # the release (as plan_throw's)
@@ -228,35 +242,67 @@ class ThrowPrimitive:
         """p0's joint configuration and the throw line's joint path from it (planning.throw_path)
         for a throw planned from the arm's configuration now; the last one is kept, so that
         the throw that follows a `release_lever` does not plan it again."""
-        t, cell = self.config.throw, self.dynamics.cell
+        t = self.config.throw
         length = t.release_distance + t.cruise_past_release + t.follow_through
-        key = (tuple(np.round(geo["release"], 9)), tuple(np.round(self.dynamics.arm_q_target, 12)), length)
+        key = (tuple(np.round(geo["release"], 9)), tuple(np.round(self.dynamics.arm_q_target, 12)), length,
+               tuple(np.round(self.held_offset, 6)) if t.centre_forward != "never" else None)
         if self._planned is None or self._planned[0] != key:
-            q_p0 = self._p0_configuration(geo)
-            elev, az = geo["elevation"], geo["azimuth"]
-            u = np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
-            path = planning.throw_path(q_p0, geo["p0"], u, length, cell.tcp_offset)
+            nearer, other = self._p0_turns(geo)
+            q_p0, path = nearer[0], self._path(geo, nearer[0], length)
+            if other[1] > nearer[1] and (t.centre_forward == "always" or not self._reaches(geo, q_p0, path)):
+                try:
+                    q_p0, path = other[0], self._path(geo, other[0], length)
+                except (planning.PlanningError, np.linalg.LinAlgError):  # keep the nearer turn
+                    q_p0 = nearer[0]
             self._planned = (key, q_p0, path)
         return self._planned[1], self._planned[2]
 
-    def _p0_configuration(self, geo: dict) -> np.ndarray:
-        """Joint configuration at p0: finger closing axis across the throw, the tool cocked
-        back by the wind-up angle (it flicks forward through the throw, see plan_throw)."""
-        cell = self.dynamics.cell
+    def _path(self, geo: dict, q_p0: np.ndarray, length: float):
+        elev, az = geo["elevation"], geo["azimuth"]
+        u = np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
+        return planning.throw_path(q_p0, geo["p0"], u, length, self.dynamics.cell.tcp_offset)
+
+    def _reaches(self, geo: dict, q_p0: np.ndarray, path) -> bool:
+        """Whether a drag-free throw of the held centre (its measured offset) along `path`
+        reaches the target within `CENTRE_FORWARD_REACH` of the arm's fastest along it."""
+        t, cell = self.config.throw, self.dynamics.cell
+        lever = self._lever(geo, path, self.held_offset)
+        d, h, a, f = held_release(geo["distance"], geo["height"], geo["elevation"],
+                                  lever["lever_offset"], lever["lever_velocity"])
+        fastest = planning.plan_throw(
+            q_p0, geo["p0"], geo["azimuth"], 1.0, elevation=geo["elevation"], release_distance=t.release_distance,
+            acceleration_fraction=t.acceleration_fraction, follow_through=t.follow_through, max_speed=t.max_speed,
+            dt=self.dynamics.dt, tool_offset=cell.tcp_offset, cruise_past=t.cruise_past_release,
+            path=path).max_feasible_speed
+        need = float(release_speed(d, h, 1.0, 0.0, a)) / f
+        return bool(np.isfinite(need) and need <= CENTRE_FORWARD_REACH * min(fastest, t.max_speed))
+
+    def _p0_turns(self, geo: dict) -> list[tuple[np.ndarray, float]]:
+        """The two joint configurations at p0 with the finger closing axis across the throw
+        and the tool cocked back by the wind-up angle (it flicks forward through the throw, see
+        plan_throw), the nearer in joint space first, each with how far it holds the measured
+        centre of the object ahead of the tool point [m] (0 where that is not known or within
+        `CENTRE_FORWARD_MIN_OFFSET`, or with `throw.centre_forward` "never")."""
+        cell, t = self.dynamics.cell, self.config.throw
         seed = HOME_Q.copy()
         seed[0] = HOME_Q[0] + geo["azimuth"] - np.arctan2(cell.bin_center[1], cell.bin_center[0])
         current = self.dynamics.arm_q_target
-        best = None
-        wind_up = np.deg2rad(self.config.throw.wind_up_deg)
+        hold = kin.tool_pose(current, cell.tcp_offset)[:3, :3]
+        forward = np.array([np.cos(geo["azimuth"]), np.sin(geo["azimuth"]), 0.0])
+        offset = self.held_offset
+        by_centre = (t.centre_forward != "never" and bool(np.isfinite(offset).all())
+                     and float(np.linalg.norm(offset[:2])) >= CENTRE_FORWARD_MIN_OFFSET)
+        wind_up = np.deg2rad(t.wind_up_deg)
+        turns = []
         for sign in (1.0, -1.0):
             rot = planning.top_down_rotation(geo["azimuth"] + sign * np.pi / 2, wind_up,
                                              geo["azimuth"] + np.pi / 2)
             q = planning.solve_pose(planning.pose(rot, geo["p0"]), [seed], cell.tcp_offset)
             q = kin.nearest_equivalent(q, current)
-            cost = float(np.abs(q - current).max())
-            if best is None or cost < best[0]:
-                best = (cost, q)
-        return best[1]
+            ahead = float(forward @ (kin.tool_pose(q, cell.tcp_offset)[:3, :3] @ hold.T @ offset)) if by_centre else 0.0
+            turns.append((float(np.abs(q - current).max()), q, ahead))
+        turns.sort(key=lambda turn: turn[0])
+        return [(q, ahead) for _, q, ahead in turns]
 
 
 class FlightWatch:

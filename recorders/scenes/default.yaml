@@ -16,5 +16,6 @@ sensor: {force_noise_std: 0.004, torque_noise_std: 0.0002, force_bias: [0.35, -0
 gripper: {grip_force: 30.0, command_latency: 0.03, open_width: 0.085}
 throw: {p0_radius: 0.22, p0_height: 0.14, release_distance: 0.18, elevation_deg: 31.0,
         wind_up_deg: 40.0, acceleration_fraction: 0.7, release_lead: 0.005,
-        cruise_past_release: 0.015, follow_through: 0.10, max_speed: 4.0, landing_follow: true}
+        cruise_past_release: 0.015, follow_through: 0.10, max_speed: 4.0, landing_follow: true,
+        centre_forward: beyond_reach}
 drag: {enabled: true}

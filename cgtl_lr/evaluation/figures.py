@@ -153,7 +153,7 @@ def far_study(results: dict, path: Path, table_path: Path | None = None, offsets
         ax.set_ylabel(label, fontsize=8)
     axes[1].set_xticks(x, names, rotation=30, ha="right", fontsize=8)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"Stick-shaped objects ({', '.join(sorted(sticks))}): where each method grasps", fontsize=9)
+    fig.suptitle(f"Stick-shaped objects: where each method grasps\n({', '.join(sorted(sticks))})", fontsize=9)
     save_figure(fig, path, dpi=120)
     if table_path is not None:
         lines = ["| method | near: stick grasps | near: offset from CoM | far: stick grasps | "

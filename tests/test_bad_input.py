@@ -100,6 +100,8 @@ def test_box_region_comes_from_the_cell_and_keeps_the_papers_splits():
      "policy.aim_height: expected one of ['floor', 'object_centre'], got 'roof'"),
     ("cgtl-eval", ["--policy.type=heuristic", "--policy.aim_beyond=0.3"],
      "policy.aim_beyond: expected metres in [-0.055, 0.055] (within half a compartment), got 0.3"),
+    ("cgtl-eval", ["--policy.type=heuristic", "--policy.grasp_rerank_views=3"],
+     "policy.grasp_rerank_views: expected one of [2, 4], got 3"),
     ("cgtl-eval", ["--policy.type=heuristic", "--scene.noslip_iterations=-1"],
      "scene.noslip_iterations: expected an integer >= 0, got -1"),
     ("cgtl-eval", ["--policy.type=heuristic", "--scene.throw.release_lead=0.05"],

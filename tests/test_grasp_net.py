@@ -330,6 +330,47 @@ def test_the_greedy_grasp_is_the_best_peak_by_the_mean_of_its_view_and_its_mirro
     assert policy.choose_grasp(obs) == GraspDecision((int(u[0]), int(v[0])), int(rotation[0]))
 
 
+def test_four_views_score_each_peak_by_its_mirror_and_both_half_turns_too():
+    """grasp_rerank_views: 4 scores each peak by the mean of its map value and three patches
+    (mirrored; half-turned, the same grasp for a two-finger gripper; half-turned and mirrored),
+    the views G-Net's augmentation trains on; 2 (the default) by the map value and the mirror."""
+    import math
+
+    torch.manual_seed(1)
+    policy = POLICY_CLASSES["g_ipe"](METHOD_CONFIGS["g_ipe"](grasp_rerank=6, grasp_rerank_views=4)).eval()
+    with torch.no_grad():
+        for p in policy.gnet.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    depth = np.zeros((224, 224), np.float32)
+    depth[40:90, 50:80], depth[120:150, 100:190], depth[170:200, 30:60] = 0.03, 0.02, 0.045
+    obs = observation(depth)
+    with torch.inference_mode():
+        out = policy._observe(obs)
+        q = torch.where(policy.candidate_tiers(out["depth"])[0], policy.smoothed(out["q_g"][0]),
+                        torch.tensor(float("-inf")))
+        rotation, v, u = policy.rerank_candidates(q)
+        k, angle = len(rotation), rotation.float() * (math.pi / 18)
+
+        def view(turn: float, mirror: bool) -> torch.Tensor:
+            with policy.autocast():
+                logits = policy.gnet.patch_logits(
+                    out["color"].expand(k, -1, -1, -1), out["depth"].expand(k, -1, -1, -1),
+                    out["target"].expand(k, -1), torch.stack([u, v], 1), angle + turn,
+                    mirror=torch.full((k,), mirror, dtype=torch.bool))
+            return policy.gnet.q_max * torch.sigmoid(logits.float())
+
+        two = q[rotation, v, u] + view(0.0, True)
+        four = two + view(math.pi, False) + view(math.pi, True)
+    best = {n: int(torch.argmax(s)) for n, s in (("two", two), ("four", four))}
+    assert best["two"] != best["four"]  # (this map: the half-turned views change the choice)
+    for views, j in ((4, best["four"]), (2, best["two"])):
+        policy.config.grasp_rerank_views = views
+        policy.reset(0)
+        assert policy.choose_grasp(obs) == GraspDecision((int(u[j]), int(v[j])), int(rotation[j]))
+    with pytest.raises(ValueError, match="grasp_rerank_views: expected one of \\[2, 4\\], got 3"):
+        METHOD_CONFIGS["cgtl"](grasp_rerank_views=3)
+
+
 def test_when_every_clear_grasp_failed_the_next_one_comes_from_the_other_object_pixels():
     """A knob in a corner may have a handful of clear grasps, all failing: the agent then ranks
     every other pixel of the contents rather than retrying its best failure."""

@@ -33,6 +33,9 @@ class PolicyChoice:
     # A trained policy's LTR aim past the compartment's centre [m], overriding its checkpoint's
     # (CGTLConfig.aim_beyond)
     aim_beyond: float | None = None
+    # A trained policy's views of each re-ranked grasp, overriding its checkpoint's: 2 | 4
+    # (CGTLConfig.grasp_rerank_views)
+    grasp_rerank_views: int | None = None
     # The heuristic's grasp exploration, for recording data to learn grasps from (shares of
     # attempts; scripted.HeuristicPolicy): a random pixel of the object and a random rotation,
     # a random rotation at its usual pixel, and extra pixel jitter around the object's middle.
@@ -61,6 +64,12 @@ class PolicyChoice:
             if not (isinstance(self.aim_beyond, (int, float)) and abs(self.aim_beyond) <= MAX_AIM_BEYOND):
                 raise ValueError(f"policy.aim_beyond: expected metres in [-{MAX_AIM_BEYOND:g}, "
                                  f"{MAX_AIM_BEYOND:g}] (within half a compartment), got {self.aim_beyond!r}")
+        if self.grasp_rerank_views is not None:
+            from cgtl_lr.policies.cgtl.configuration_cgtl import RERANK_VIEWS
+
+            if self.grasp_rerank_views not in RERANK_VIEWS:
+                raise ValueError(f"policy.grasp_rerank_views: expected one of {list(RERANK_VIEWS)}, "
+                                 f"got {self.grasp_rerank_views!r}")
         if not (isinstance(self.speed_noise, (int, float)) and 0.0 <= self.speed_noise <= MAX_SPEED_NOISE):
             raise ValueError(f"policy.speed_noise: expected a half-width in m/s in [0, "
                              f"{MAX_SPEED_NOISE:g}], got {self.speed_noise!r}")
@@ -91,7 +100,7 @@ def make_policy(choice: PolicyChoice | None = None, *, seed: int | None = None,
     if choice.path:
         return load_trained_policy(choice.path, device=choice.device, precision=choice.precision,
                                    throw_lever=choice.throw_lever, aim_height=choice.aim_height,
-                                   aim_beyond=choice.aim_beyond)
+                                   aim_beyond=choice.aim_beyond, grasp_rerank_views=choice.grasp_rerank_views)
     policy_type = choice.type
     if policy_type == "heuristic":
         return HeuristicPolicy(rotations=rotations, seed=seed, explore_random=choice.explore_random,
@@ -124,10 +133,11 @@ def load_throw_reference(choice: PolicyChoice):
 
 def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | None = None,
                         throw_lever: bool | None = None,
-                        aim_height: str | None = None, aim_beyond: float | None = None) -> GraspThrowPolicy:
+                        aim_height: str | None = None, aim_beyond: float | None = None,
+                        grasp_rerank_views: int | None = None) -> GraspThrowPolicy:
     """A policy saved with `save_pretrained` (a directory holding config.json and weights);
-    `precision` (auto | fp32 | bf16), `throw_lever`, `aim_height` and `aim_beyond` override the checkpoint's
-    where its config has them."""
+    `precision` (auto | fp32 | bf16), `throw_lever`, `aim_height`, `aim_beyond` and
+    `grasp_rerank_views` override the checkpoint's where its config has them."""
     path = Path(path)
     config_file = path / "config.json"
     if not config_file.is_file():
@@ -140,7 +150,8 @@ def load_trained_policy(path: str | Path, device: str = "cpu", precision: str | 
     cls = classes[policy_type]
     config = None
     overrides = {k: v for k, v in (("precision", precision), ("throw_lever", throw_lever),
-                                   ("aim_height", aim_height), ("aim_beyond", aim_beyond))
+                                   ("aim_height", aim_height), ("aim_beyond", aim_beyond),
+                                   ("grasp_rerank_views", grasp_rerank_views))
                  if v is not None and hasattr(cls.config_class, k)}
     if overrides:
         from lerobot.configs.policies import PreTrainedConfig

@@ -22,6 +22,10 @@ from cgtl_lr.utils.precision import check_precision
 
 REFERENCES = ("ltr", "ipe", "none")
 AIM_HEIGHTS = ("floor", "object_centre")  # CGTLConfig.aim_height
+# CGTLConfig.grasp_rerank_views: the map's view and its mirror image; or those two and both of
+# them turned half a turn (the same grasp for a two-finger gripper): the four views G-Net's
+# patch augmentation trains on
+RERANK_VIEWS = (2, 4)
 MAX_AIM_BEYOND = BoxConfig.compartment_size / 2  # m, CGTLConfig.aim_beyond's bound
 
 
@@ -115,6 +119,7 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # (the patch flipped across the closing axis, a view G-Net trains on); 0: the plain argmax
     grasp_rerank: int = 4
     grasp_rerank_px: int = 6
+    grasp_rerank_views: int = 2  # RERANK_VIEWS: 2 (Q and the mirror's) or 4 (+ both half-turned)
     optimizer_lr: float = 1e-3
     lr_decay: float = 0.9995  # per update
     grad_clip_norm: float = 1.0
@@ -141,6 +146,8 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
                              f"(within half a compartment), got {self.aim_beyond!r}")
         if self.grasp_candidates not in ("clear", "all"):
             raise ValueError(f"grasp_candidates: expected 'clear' or 'all', got {self.grasp_candidates!r}")
+        if self.grasp_rerank_views not in RERANK_VIEWS:
+            raise ValueError(f"grasp_rerank_views: expected one of {list(RERANK_VIEWS)}, got {self.grasp_rerank_views!r}")
         check_precision(self.precision, "precision")
         if self.compensation_bins < 2:
             raise ValueError(f"compensation_bins: expected >= 2, got {self.compensation_bins}")

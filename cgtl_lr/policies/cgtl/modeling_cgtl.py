@@ -232,19 +232,28 @@ class CGTLPolicy(PreTrainedPolicy):
 
     def reranked(self, out: dict, q: Tensor) -> GraspDecision:
         """The greedy grasp among `rerank_candidates` by the mean of its (smoothed) Q_g and the
-        Q_g of its mirror image. Both views are what G-Net learns from (mirrored patches are its
-        augmentation); the mean of two views ranks more reliably than one view.
-        Measured (cgtl_r7, 10 x 50 attempts, seeds 0 and 1): GSR 75.6 -> 81.2 % and
+        Q_g of its other views: its mirror image (`grasp_rerank_views: 2`), and with 4 also both
+        turned half a turn (the same grasp for a two-finger gripper). These views are what G-Net
+        learns from (its patch augmentation); the mean of several views ranks more reliably
+        than one view.
+        Measured (cgtl_r7, 10 x 50 attempts, seeds 0 and 1, 2 views): GSR 75.6 -> 81.2 % and
         75.2 -> 79.0 % seen, 69.8 -> 76.4 % and 72.2 -> 84.6 % unseen (policies/README.md)."""
         rotation, v, u = self.rerank_candidates(q)
         k = len(rotation)
+        angle = rotation.float() * (np.pi / self.config.rotations)
+        views = self.config.grasp_rerank_views
+        n = views - 1  # patches a candidate: the map gives the first view
+        mirror = torch.ones(k * n, dtype=torch.bool, device=q.device)
+        angles = angle.repeat(n)
+        if views == 4:  # mirror, half turn, half turn mirrored
+            mirror[k:2 * k] = False
+            angles[k:] = angles[k:] + np.pi
         with self.autocast():
-            mirrored = self.gnet.patch_logits(
-                out["color"].expand(k, -1, -1, -1), out["depth"].expand(k, -1, -1, -1),
-                out["target"].expand(k, -1), torch.stack([u, v], dim=1),
-                rotation.float() * (np.pi / self.config.rotations),
-                mirror=torch.ones(k, dtype=torch.bool, device=q.device))
-        score = 0.5 * (q[rotation, v, u] + self.gnet.q_max * torch.sigmoid(mirrored))
+            logits = self.gnet.patch_logits(
+                out["color"].expand(k * n, -1, -1, -1), out["depth"].expand(k * n, -1, -1, -1),
+                out["target"].expand(k * n, -1), torch.stack([u, v], dim=1).repeat(n, 1), angles, mirror=mirror)
+        others = self.gnet.q_max * torch.sigmoid(logits.float()).view(n, k)
+        score = (q[rotation, v, u].float() + others.sum(0)) / views
         j = int(torch.argmax(score))
         return GraspDecision((int(u[j]), int(v[j])), int(rotation[j]))
 

@@ -290,7 +290,23 @@ def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
         assert (out / name).stat().st_size > 5000, name
     assert (out / "far_study.md").read_text().count("\n") == 5  # header, rule, heuristic, G-IPE, G-LTR
     again = run_bench(cfg)  # everything on disk: nothing is trained or evaluated again
-    assert again["methods"] == summary["methods"] and again["minutes"] <= summary["minutes"]
+    assert again["methods"] == summary["methods"]
+    # a resumed bench adds its time to the sessions before it: minutes and each stage's seconds
+    resumed = json.loads((out / "run.json").read_text())
+    assert [s["minutes"] for s in resumed["sessions"]][:1] == [summary["minutes"]] and len(resumed["sessions"]) == 2
+    assert resumed["sessions"][1]["minutes"] <= resumed["sessions"][0]["minutes"]
+    assert again["minutes"] == pytest.approx(sum(s["minutes"] for s in resumed["sessions"]), abs=0.05)
+    assert all(resumed["timings"][k] >= v for k, v in run["timings"].items())
+
+
+def test_a_bench_from_before_sessions_were_kept_counts_as_one_session(tmp_path):
+    from cgtl_lr.evaluation.bench_paper import earlier_sessions
+
+    assert earlier_sessions(tmp_path) == {"sessions": [], "timings": {}}  # a fresh run
+    (tmp_path / "run.json").write_text(json.dumps({"timings": {"evaluations": 1361.3}}))
+    (tmp_path / "summary.json").write_text(json.dumps({"date": "2026-12-24", "minutes": 81.4}))
+    assert earlier_sessions(tmp_path) == {"sessions": [{"date": "2026-12-24", "minutes": 81.4}],
+                                          "timings": {"evaluations": 1361.3}}
 
 
 def test_the_far_studys_shift_is_a_welch_interval_that_can_hold_or_not():

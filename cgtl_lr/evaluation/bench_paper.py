@@ -25,6 +25,7 @@ and wants a GPU.
 
 from __future__ import annotations
 
+import datetime
 import json
 import logging
 import time
@@ -296,6 +297,7 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
+    before = earlier_sessions(out)  # a resumed bench: the sessions that made what is on disk
     (out / "bench_config.json").write_text(json.dumps({**vars(cfg), "budget": budget}, indent=1))
     if cfg.dataset_repo_id:
         repo_id = cfg.dataset_repo_id
@@ -328,12 +330,16 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
     for method in cfg.methods:
         print(f"{method}: " + ", ".join(f"{s} TSR {_fmt(results[method][s]['tsr']['mean'])}" for s in splits))
     seconds = time.perf_counter() - started
+    sessions = before["sessions"] + [{"date": datetime.date.today().isoformat(), "minutes": round(seconds / 60, 1)}]
+    timings = {k: round(before["timings"].get(k, 0.0) + v, 1) for k, v in timings.items()}
+    seconds = 60 * sum(x["minutes"] for x in sessions)
     header = (f"Preset `{cfg.preset}`: ARE-Net {budget['are_net_steps']} steps; one G-Net a grasp reward "
               f"({budget['grasp_offline_steps']} offline updates, shared by "
               + "; ".join(", ".join(ms) for ms in groups.values())
               + f"); then {budget['offline_steps']} offline throw updates + {budget['online_attempts']} online "
               f"attempts per method, {budget['backbone']}, {cfg.rounds} rounds of {cfg.attempts} attempts per "
-              f"split on the same seeded scenes, seed {cfg.seed}; {seconds / 60:.0f} min in all (this run's stages).")
+              f"split on the same seeded scenes, seed {cfg.seed}; {seconds / 60:.0f} min in all "
+              f"({len(sessions)} session{'s' * (len(sessions) > 1)}).")
     tables = write_tables(results, out, header=header)
     ordering = {s: tsr_ordering(results, s) for s in cfg.splits if s in ("seen", "unseen", "new_position")}
     figure_paths = []
@@ -349,9 +355,25 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
     summary = paper_summary(results, cfg.preset, seconds, splits)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "run.json").write_text(json.dumps({"budget": budget, "shared_gnets": groups, "timings": timings,
+                                              "sessions": sessions,
                                               "tables": str(tables),
                                               "figures": figure_paths, "tsr_ordering": ordering}, indent=1))
     return summary
+
+
+def earlier_sessions(out: Path) -> dict:
+    """What a resumed bench adds its own time to: {"sessions": [{"date", "minutes"}], "timings":
+    {stage: seconds}} of the sessions before this one (run.json's; a run.json from before it kept
+    its sessions counts as one session of summary.json's minutes; none on a fresh run)."""
+    run, summary = out / "run.json", out / "summary.json"
+    if not run.is_file():
+        return {"sessions": [], "timings": {}}
+    earlier = json.loads(run.read_text())
+    sessions = earlier.get("sessions")
+    if sessions is None:
+        done = json.loads(summary.read_text()) if summary.is_file() else {}
+        sessions = [{"date": done.get("date"), "minutes": float(done.get("minutes", 0.0))}]
+    return {"sessions": sessions, "timings": earlier.get("timings", {})}
 
 
 def stick_offsets(out: Path, results: dict) -> dict:
@@ -384,7 +406,6 @@ def paper_summary(results: dict, preset: str, seconds: float, splits) -> dict:
     """summary.json's one schema (README, "The paper's experiments"): {"preset", "machine",
     "date", "minutes", "methods": {METHOD: {SPLIT: {"gsr"|"tsr"|"cr": {"mean", "std", "ci95"},
     "throws"}}}, "orderings": [{"a", "b", "split", "metric", "diff", "ci95", "holds"}]}."""
-    import datetime
     import os
     import platform
 

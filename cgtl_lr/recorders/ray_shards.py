@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Callable
 
 from cgtl_lr.recorders.config import RecordConfig
-from cgtl_lr.recorders.shards import record_shard, shard_repo_id
+from cgtl_lr.recorders.shard_task import record_shard, shard_repo_id
 from cgtl_lr.recorders.writer import RecordingError
 
 # Ray's own switch (ray_constants) that keeps a Ray instance it starts on 127.0.0.1; read when

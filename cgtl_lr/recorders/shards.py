@@ -1,7 +1,8 @@
 """Record in N shards, each in its own process, then merge with lerobot's `aggregate_datasets`
-(episodes e with e % N == shard i go to shard i). The shards run in local processes
-(`--executor=local`) or as Ray tasks (`--executor=ray`, recorders/ray_shards.py); a shard
-already partly on disk (a resumed recording, a retried task) carries on from its journal."""
+(episodes e with e % N == shard i go to shard i). Each shard is `shard_task.record_shard`, run
+in a local process (`--executor=local`) or as a Ray task (`--executor=ray`,
+recorders/ray_shards.py); a shard already partly on disk (a resumed recording, a retried task)
+carries on from its journal."""
 
 from __future__ import annotations
 
@@ -15,31 +16,9 @@ from typing import Callable
 
 from cgtl_lr.datasets import schema as S
 from cgtl_lr.recorders.config import RecordConfig
-from cgtl_lr.recorders.episodes import make_writer, record_episodes
+from cgtl_lr.recorders.episodes import make_writer
+from cgtl_lr.recorders.shard_task import record_shard, shard_repo_id, shard_root
 from cgtl_lr.recorders.writer import RecordingError, quiet_video_encoders
-
-
-def shard_root(root: Path, index: int) -> Path:
-    return root.parent / f".{root.name}.shards" / f"shard-{index:02d}"
-
-
-def shard_repo_id(cfg: RecordConfig, index: int) -> str:
-    return f"{cfg.dataset.repo_id}_shard{index}"
-
-
-def record_shard(cfg: RecordConfig, root: str, repo_id: str, episode_ids: list[int], queue, threads: int) -> dict:
-    """One shard, in a fresh process or Ray worker; `queue.put(event)` reports progress."""
-    # N workers share the cores: software GL, the video encoders and BLAS each get a share,
-    # not a thread per core each (which would make N workers slower than one).
-    for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(threads)
-    os.environ["CGTL_TORCH_THREADS"] = str(threads)  # a trained policy's torch, too
-    import cgtl_lr  # noqa: F401  (GL backend in the fresh process)
-    from cgtl_lr.utils.threads import configure_torch_threads
-
-    configure_torch_threads()
-
-    return record_episodes(cfg, Path(root), repo_id, episode_ids, progress=queue.put, encoder_threads=threads)
 
 
 def shard_episodes_done(cfg: RecordConfig, root: Path) -> int:

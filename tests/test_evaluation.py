@@ -152,6 +152,12 @@ def test_heuristic_evaluation_writes_valid_metrics(tmp_path, split):
             inside = max(abs(dx), abs(dy)) < SceneConfig().box.compartment_size / 2
             assert inside == (r["touchdown_compartment"] == r["target_compartment"])
             assert abs(float(r["lever_forward"])) < 0.1  # the held centre's lever along the throw, m
+            # what the policy asked for (v_r + v_c) is what the arm ran, unless it was over the UR3's limit
+            request = max(float(r["reference_speed"]) + float(r["compensation_speed"]), 0.05)
+            if r["overspeed"] == "True":
+                assert float(r["speed"]) < request
+            else:
+                assert float(r["speed"]) == pytest.approx(request, abs=1e-6)
         assert (tmp_path / split / "landings.png").stat().st_size > 1000
 
 

@@ -37,6 +37,10 @@ class Outcome:
     # throw's lever_offset[0], measured from the wrist's torque): + throws farther per m/s
     lever_forward: float = math.nan
     speed: float = math.nan  # executed release speed [m/s]
+    # what the policy commanded: its throw reference v_r and its compensation v_c [m/s] (the
+    # request is v_r + v_c; v_c = 0 without a compensation network)
+    reference_speed: float = math.nan
+    compensation_speed: float = math.nan
     overspeed: bool = False  # the request exceeded what the UR3's joint speeds allow
     target_compartment: int = -1
     landing_compartment: int = -1  # where the detector saw it land (-1: no compartment)

@@ -2,12 +2,13 @@
 
     .venv/bin/python benchmarks/bench_throw.py [--grasps 90] [--objects seen|unseen] [--json PATH]
         [--are-net outputs/train/are_net/checkpoints/last] [--cgtl outputs/train/cgtl/checkpoints/last]
-        [--sweep 27] [--aim-beyond 0.015]
+        [--sweep 27] [--aim-beyond 0.015] [--box-offset 0 0.1] [--rival NAME=CHECKPOINT ...]
 
 On N heuristic grasps (fixed seeds), the cell holding the object is saved and the throw is
 replayed from that state with the ideal projectile, PE-AD with the object's own calibrated k
 (true_k), LTR (the trained ARE-Net) and LTR + MTC-Net (a trained CGTL policy), and swept over
-0.6-1.9x the drag-free speed (oracle: some speed hits). Hits are throws that come to rest in
+0.6-1.9x the drag-free speed (oracle: some speed hits). Each --rival is another trained CGTL
+policy thrown from the same states (mtc_NAME), counted against --cgtl grasp by grasp. Hits are throws that come to rest in
 the target compartment. Also: the touch-down detector's median distance from the true centre
 of mass at the first contact, and the 80th percentile of |k-bar(touch-down) - k-bar(true)|.
 Goals (issue 12): ltr_tsr >= 0.80 and within 5 points of true_k_tsr, ltr_mtc_tsr >= 0.88
@@ -66,7 +67,17 @@ def load(args):
         print(f"CGTL (ltr_mtc): {provenance(cgtl_path)}")
     else:
         print(f"CGTL (ltr_mtc): none at {cgtl_path}, ltr_mtc left out")
-    return ltr, cgtl
+    rivals = {}
+    for spec in args.rival:
+        name, sep, path = spec.partition("=")
+        if not (sep and name and (Path(path) / "config.json").is_file()):
+            raise SystemExit(f"--rival: expected NAME=CHECKPOINT with CHECKPOINT/config.json, got {spec!r}")
+        from cgtl_lr.policies.factory import load_trained_policy
+
+        rivals[name] = load_trained_policy(Path(path))
+        rivals[name].epsilon = 0.0
+        print(f"rival (mtc_{name}): {provenance(Path(path))}")
+    return ltr, cgtl, rivals
 
 
 def main() -> None:
@@ -82,6 +93,10 @@ def main() -> None:
                         help="the throw's release elevation [deg] (the cell's 45 when not given)")
     parser.add_argument("--aim-beyond", type=float, default=0.0,
                         help="also throw true_k and ltr aimed this far past the compartment's centre [m]")
+    parser.add_argument("--box-offset", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
+                        help="move the box this far [m] (the new-position split's is 0 0.1)")
+    parser.add_argument("--rival", action="append", default=[], metavar="NAME=CHECKPOINT",
+                        help="another trained CGTL policy, thrown from the same states as --cgtl")
     parser.add_argument("--no-lever", action="store_true",
                         help="every reference from the tool point (the paper's), not the held object's centre")
     args = parser.parse_args()
@@ -90,10 +105,10 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)
-    ltr, cgtl = load(args)
+    ltr, cgtl, rivals = load(args)
     cfg = ThrowBenchConfig(grasps=args.grasps, objects=args.objects, sweep=args.sweep, seed=args.seed,
                            lever=not args.no_lever, aim_beyond=args.aim_beyond,
-                           elevation_deg=args.elevation)
+                           elevation_deg=args.elevation, box_offset=tuple(args.box_offset))
     start = time.perf_counter()
 
     def progress(n, record):
@@ -101,16 +116,20 @@ def main() -> None:
         print(f"  {n:3d}/{cfg.grasps} {record.object_name:15s} {hits} oracle={'hit' if any(record.sweep_hits) else '-'}",
               flush=True)
 
-    result = run_throw_bench(cfg, ltr, cgtl, progress)
+    result = run_throw_bench(cfg, ltr, cgtl, progress, rivals)
     result["seconds"] = time.perf_counter() - start
     result["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
-    result["checkpoints"] = {"ltr": args.are_net if ltr else None, "ltr_mtc": args.cgtl if cgtl else None}
+    result["checkpoints"] = {"ltr": args.are_net if ltr else None, "ltr_mtc": args.cgtl if cgtl else None,
+                             **{f"mtc_{n}": spec.partition("=")[2] for n, spec in zip(rivals, args.rival)}}
     print(f"\n{result['grasps']} grasps of {args.objects} objects, {result['seconds']:.0f} s:")
     print(f"  {'reference':10s} {'TSR':>6s}")
     names = ("ideal", "true_k", "ltr", "ltr_mtc", "oracle") + (("true_k_beyond", "ltr_beyond") if args.aim_beyond else ())
     for name in names:
         value = result[f"{name}_tsr"]
         print(f"  {name:13s} {'n/a' if value is None else f'{100 * value:5.1f}%':>6s}")
+    for name, rival in result["rivals"].items():
+        print(f"  mtc_{name:9s} {100 * rival['tsr']:5.1f}%  ({rival['only_this']} grasps hit only by it, "
+              f"{rival['only_ltr_mtc']} only by ltr_mtc)")
     for name, pair in result["paired"].items():
         print(f"  {name} aimed {100 * args.aim_beyond:.1f} cm past the centre: {pair['only_beyond']} grasps hit only "
               f"that way, {pair['only_centre']} only at the centre")

@@ -32,3 +32,34 @@ def test_without_aim_beyond_the_bench_throws_the_references_alone_and_the_elevat
     assert a["object"] == b["object"]  # the same grasp: the elevation changes the throw alone
     # the target lies below the release, so the cell's 31 degrees need less speed than 45
     assert a["ideal_speed"] < b["ideal_speed"]
+
+
+class FixedSpeed:
+    """A stand-in for a trained CGTL policy: it throws at a fixed speed."""
+
+    def __init__(self, speed: float):
+        self.speed = speed
+
+    def reset(self, seed=None):
+        pass
+
+    def choose_throw(self, observation, grasp, geometry):
+        from cgtl_lr.rollout.attempt import ThrowDecision
+
+        return ThrowDecision(speed=self.speed, reference_speed=self.speed)
+
+
+def test_a_rival_is_thrown_from_the_same_state_and_the_box_can_be_moved():
+    near = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1))
+    ideal = near["per_grasp"][0]["speeds"]["ideal"]
+    result = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1), rivals={"ideal_again": FixedSpeed(ideal)})
+    grasp = result["per_grasp"][0]
+    # the same speed from the same saved state: the same landing
+    assert grasp["hits"]["mtc_ideal_again"] == grasp["hits"]["ideal"]
+    assert result["rivals"]["ideal_again"] == {"tsr": float(grasp["hits"]["ideal"]), "only_this": int(grasp["hits"]["ideal"]),
+                                               "only_ltr_mtc": 0}  # no --cgtl: ltr_mtc hits nothing
+    farther = run_throw_bench(ThrowBenchConfig(grasps=1, sweep=1, box_offset=(0.0, 0.1)))
+    assert farther["box_offset"] == [0.0, 0.1]
+    # the same grasp (the bin does not move), a box 10 cm farther: a faster drag-free throw
+    assert farther["per_grasp"][0]["object"] == near["per_grasp"][0]["object"]
+    assert farther["per_grasp"][0]["ideal_speed"] > ideal

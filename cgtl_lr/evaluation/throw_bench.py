@@ -9,12 +9,15 @@ holding the object, and throws once per reference, restoring the snapshot before
 - `true_k`: PE-AD with the object's own calibrated k (simulator-only; the upper reference);
 - `ltr`: PE-AD with ARE-Net's k at the grasped object (a trained ARE-Net);
 - `ltr_mtc`: a trained CGTL policy's throw, LTR plus MTC-Net's compensation (greedy);
+- `mtc_<name>`: each rival CGTL policy's throw the same way (`rivals`), each paired with
+  `ltr_mtc` from the same state (`rivals` in the summary: grasps that only one of the two hits);
 - `oracle`: a sweep of `sweep` speeds over 0.6-1.9x the drag-free speed; a hit if any hits;
 - with `aim_beyond` > 0, `true_k_beyond` and `ltr_beyond`: the same two references aimed that far
   past the compartment's centre along the throw (CGTLConfig.aim_beyond), each paired with its
   centre-aimed throw from the same state (`paired`: grasps that only one of the two hits).
 
-A hit is the object resting in the target compartment (the simulator's resting place). Each
+A hit is the object resting in the target compartment (the simulator's resting place). With
+`box_offset` the box stands that far from its place (the splits' new position is (0, 0.1)). Each
 throw also measures the touch-down detector: its distance from the centre of mass at the true
 first contact, and k-bar from it against k-bar from that true point (same PE-AD label).
 """
@@ -49,6 +52,7 @@ class ThrowBenchConfig:
     lever: bool = True
     aim_beyond: float = 0.0  # m past the compartment's centre: also throw true_k and ltr aimed there
     elevation_deg: float | None = None  # the throw's release elevation (ThrowConfig's when None)
+    box_offset: tuple[float, float] = (0.0, 0.0)  # m, the box moved from its place (SceneConfig.box_offset)
 
 
 @dataclass
@@ -85,10 +89,12 @@ def _measure_touchdown(sim, throw, mass: float, angle: float, record: GraspRecor
     record.label_k_errors.append(float(abs(k[0] - k[1])) if np.all(np.isfinite(k)) else math.inf)
 
 
-def run_throw_bench(cfg: ThrowBenchConfig, ltr=None, cgtl=None, progress=None) -> dict:
+def run_throw_bench(cfg: ThrowBenchConfig, ltr=None, cgtl=None, progress=None, rivals: dict | None = None) -> dict:
     """Replay every grasp's throw with each reference (`ltr`: a LearnedThrowReference, `cgtl`:
-    a CGTL-family policy with MTC-Net; a reference without its model is skipped)."""
-    scene = SceneConfig(objects=cfg.objects)
+    a CGTL-family policy with MTC-Net, `rivals`: {name: another such policy}; a reference
+    without its model is skipped)."""
+    rivals = rivals or {}
+    scene = SceneConfig(objects=cfg.objects, box_offset=tuple(cfg.box_offset))
     if cfg.elevation_deg is not None:
         scene.throw.elevation_deg = cfg.elevation_deg
     sim = GraspThrowSimulator(scene)
@@ -107,13 +113,13 @@ def run_throw_bench(cfg: ThrowBenchConfig, ltr=None, cgtl=None, progress=None) -
             grasp = sim.grasp(choice.pixel, choice.rotation)
             if not grasp.success:
                 continue
-            records.append(_throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl))
+            records.append(_throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl, rivals))
             if progress:
                 progress(len(records), records[-1])
-    return summarize(records, cfg, ltr is not None, cgtl is not None)
+    return summarize(records, cfg, ltr is not None, cgtl is not None, list(rivals))
 
 
-def _throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl) -> GraspRecord:
+def _throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl, rivals) -> GraspRecord:
     compartment = int(rng.integers(sim.cell.box.num_compartments))
     target = sim.compartment_target(compartment)
     geo = sim.throw_geometry(target)
@@ -148,6 +154,9 @@ def _throw_every_way(sim, cfg, rng, before, choice, grasp, ltr, cgtl) -> GraspRe
     if cgtl is not None:
         cgtl.reset(cfg.seed)
         speeds["ltr_mtc"] = float(cgtl.choose_throw(observation, choice, geo).speed)
+    for name, rival in rivals.items():
+        rival.reset(cfg.seed)
+        speeds[f"mtc_{name}"] = float(rival.choose_throw(observation, choice, geo).speed)
     record = GraspRecord(grasp.truth.get("object_name", ""), mass, compartment, ideal)
     if cgtl is not None:
         record.throw_values = [float(q) for q in cgtl.throw_values(observation, choice)]
@@ -184,7 +193,8 @@ def hit_window(record: GraspRecord) -> tuple[float, float] | None:
     return None if best is None else (speeds[best[0]], speeds[best[1]])
 
 
-def summarize(records: list[GraspRecord], cfg: ThrowBenchConfig, has_ltr: bool, has_cgtl: bool) -> dict:
+def summarize(records: list[GraspRecord], cfg: ThrowBenchConfig, has_ltr: bool, has_cgtl: bool,
+              rivals: list[str] = ()) -> dict:
     def tsr(name: str):
         rows = [r.hits[name] for r in records if name in r.hits]
         return float(np.mean(rows)) if rows else None
@@ -203,6 +213,11 @@ def summarize(records: list[GraspRecord], cfg: ThrowBenchConfig, has_ltr: bool, 
         "paired": {n: {"only_beyond": sum(r.hits[f"{n}_beyond"] and not r.hits[n] for r in records),
                        "only_centre": sum(r.hits[n] and not r.hits[f"{n}_beyond"] for r in records)}
                    for n in ("true_k", "ltr") if cfg.aim_beyond and any(f"{n}_beyond" in r.hits for r in records)},
+        "rivals": {n: {"tsr": tsr(f"mtc_{n}"),
+                       "only_this": sum(r.hits[f"mtc_{n}"] and not r.hits.get("ltr_mtc", False) for r in records),
+                       "only_ltr_mtc": sum(r.hits.get("ltr_mtc", False) and not r.hits[f"mtc_{n}"] for r in records)}
+                   for n in rivals},
+        "box_offset": list(cfg.box_offset),
         "touchdown_error_median_m": float(np.median(errors)) if errors else None,
         "touchdown_throws": len(errors),
         "label_k_error_p80": float(np.percentile(k_errors, 80)) if k_errors else None,

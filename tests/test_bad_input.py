@@ -131,6 +131,8 @@ def test_train_names_the_malformed_flag():
     ("--policy.precision=half", "--policy.precision: expected one of ['auto', 'fp32', 'bf16'], got 'half'"),
     ("--policy.reference=magic", "--policy.reference: expected one of ['ltr', 'ipe', 'none'], got 'magic'"),
     ("--policy.aim_height=roof", "--policy.aim_height: expected one of ['floor', 'object_centre'], got 'roof'"),
+    ("--policy.reward.counterfactual_height=sky",
+     "--policy.reward.counterfactual_height: expected one of ['target', 'touchdown'], got 'sky'"),
 ])
 def test_train_names_the_policy_field_its_config_refuses(flag, named):
     out = run_cli("cgtl-train", f"--config={REPO_ROOT / 'policies' / 'cgtl.yaml'}", flag)

@@ -355,3 +355,25 @@ def test_recorded_throws_carry_the_held_centres_release_and_the_reference_starts
             release_speed(d, h, 1.0, 0.0, e) / f)
         moved += abs(release_speed(d, h, 1.0, 0.0, e) / f - plain) > 1e-3
     assert moved > 0
+
+
+def test_a_counterfactual_judged_at_the_touchdown_height_wants_the_faster_throw():
+    """An object that came down 5 cm above the floor: judged where its flight crossed the
+    target's height (the floor) the best speed puts that crossing on the target (2.0 m/s,
+    drag-free); judged at the height it touched down, the flight must reach the target's
+    distance 5 cm higher, which takes a faster throw."""
+    from cgtl_lr.datasets.rewards import RewardConfig
+    from cgtl_lr.learning.counterfactual import counterfactual_rewards
+    from cgtl_lr.physics import landing_distance
+
+    speed, angle = 2.05, np.pi / 4
+    attempt = hand_made_throw(speed, 0.0)
+    # where that throw's drag-free flight is 0.45 m below the release: its touch-down
+    attempt.throw_outcome.touchdown_position = np.array([0.0, float(landing_distance(speed, angle, -0.45, 0.05, 0.0)), -0.45])
+    speeds = np.round(np.arange(1.90, 2.201, 0.01), 2)
+    at_floor = counterfactual_rewards(attempt, speeds, RewardConfig())
+    at_touchdown = counterfactual_rewards(attempt, speeds, RewardConfig(counterfactual_height="touchdown"))
+    assert speeds[np.argmax(at_floor)] == pytest.approx(2.0)
+    best = speeds[np.argmax(at_touchdown)]
+    assert best > 2.01
+    assert float(landing_distance(best, angle, -0.45, 0.05, 0.0)) == pytest.approx(0.69928, abs=0.01)

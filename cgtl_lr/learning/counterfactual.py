@@ -10,7 +10,8 @@ thrown with reference v_r + v_c_i supervises every channel j of MTC-Net's Q_t at
     d_j = sqrt((x_j - x)^2 + lateral^2)                           (Eq. 15's landing distance)
     r_j = exp(-d_j / sigma)                                       (the throw reward)
 
-with x, y the target's distance and height from the release point and s(.) the arm's speed
+with x, y the target's distance and height from the release point (y the touch-down's height
+instead with `RewardConfig.counterfactual_height` "touchdown") and s(.) the arm's speed
 limit (a throw that was capped at the UR3's fastest caps every faster one there too). With
 gamma_throw = 0 (each throw one decision) r_j is the Double-DQN target of channel j.
 """
@@ -45,6 +46,8 @@ def counterfactual_rewards(attempt: Attempt, speeds, rewards: RewardConfig) -> n
     # the held object's centre's flight (held_release; the tool point's where the lever is unknown)
     distance, height, angle, factor = held_release(t.release_distance, t.release_height, attempt.release_angle,
                                                    t.lever_offset, t.lever_velocity)
+    if rewards.counterfactual_height == "touchdown":  # the flight judged where it ended, not at the floor
+        height = height + float(t.touchdown_position[2] - attempt.target[2])
     x = landing_distance(np.maximum(executed * factor, 1e-3), angle, height, max(attempt.mass, 1e-3), k)
     d = np.hypot(np.asarray(x, float) - distance, float(labels.lateral_error))
     # (a speed too slow to reach the target's height lands nowhere: NaN, reward 0)

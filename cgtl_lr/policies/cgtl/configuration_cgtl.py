@@ -15,7 +15,7 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 
 from cgtl_lr.datasets import schema as S
-from cgtl_lr.datasets.rewards import RewardConfig
+from cgtl_lr.datasets.rewards import COUNTERFACTUAL_HEIGHTS, RewardConfig
 from cgtl_lr.policies.config_common import SingleStepAdamPolicy
 from cgtl_lr.sim.config import BinConfig, BoxConfig, GraspConfig
 from cgtl_lr.utils.precision import check_precision
@@ -146,6 +146,9 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
                              f"(within half a compartment), got {self.aim_beyond!r}")
         if self.grasp_candidates not in ("clear", "all"):
             raise ValueError(f"grasp_candidates: expected 'clear' or 'all', got {self.grasp_candidates!r}")
+        if self.reward.counterfactual_height not in COUNTERFACTUAL_HEIGHTS:
+            raise ValueError(f"reward.counterfactual_height: expected one of {list(COUNTERFACTUAL_HEIGHTS)}, "
+                             f"got {self.reward.counterfactual_height!r}")
         if self.grasp_rerank_views not in RERANK_VIEWS:
             raise ValueError(f"grasp_rerank_views: expected one of {list(RERANK_VIEWS)}, got {self.grasp_rerank_views!r}")
         check_precision(self.precision, "precision")

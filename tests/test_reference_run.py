@@ -34,7 +34,11 @@ throws' wrench traces, releases, landings and labels changed, and what followed 
 in each bin (the wrench and mass readings of later attempts, the seventh grasp's object).
 Re-recorded right after with MuJoCo's noslip solver on by default (`SceneConfig.
 noslip_iterations` 5): every contact changes, so every value after the first drop may; the
-evaluation's 12 attempts grasped 4 (7 before) and hit 2 of them."""
+evaluation's 12 attempts grasped 4 (7 before) and hit 2 of them.
+
+Re-recorded on 2026-12-25 when attempts.csv gained `reference_speed` and `compensation_speed`
+(what the policy commanded): with those two columns left out, every row of attempts.csv and
+every other value is the same."""
 
 import json
 import math

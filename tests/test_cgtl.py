@@ -750,3 +750,21 @@ def test_recording_with_a_trained_checkpoint(tmp_path):
     v_c = a.column(S.COMPENSATION_SPEED).reshape(-1)[thrown]
     assert all(np.isclose(policy.config.compensation_values(), c).any() for c in v_c)  # MTC-Net's bins
     assert (a.column(S.ACTION)[:, 2] < policy.config.rotations).all()
+
+
+def test_a_shared_gnet_is_matched_by_the_grasp_reward_it_learned():
+    """A checkpoint written before a reward field existed has that field's default; where a
+    counterfactual throw is judged enters r_g only with the hindsight option."""
+    from cgtl_lr.datasets.rewards import RewardConfig
+    from cgtl_lr.learning.shared_start import grasp_reward_settings
+    from cgtl_lr.utils.jsonable import jsonable
+
+    defaults = jsonable(RewardConfig())
+    older = {k: v for k, v in defaults.items() if k != "counterfactual_height"}
+    assert grasp_reward_settings(older, defaults) == grasp_reward_settings(defaults, defaults)
+    touchdown = dict(defaults, counterfactual_height="touchdown")
+    assert grasp_reward_settings(touchdown, defaults) == grasp_reward_settings(older, defaults)
+    hindsight = dict(defaults, hindsight_throw=True)
+    assert grasp_reward_settings(dict(hindsight, counterfactual_height="touchdown"), defaults) != \
+        grasp_reward_settings(hindsight, defaults)
+    assert grasp_reward_settings(dict(defaults, throw_weight=0.25), defaults) != grasp_reward_settings(defaults, defaults)

@@ -18,6 +18,16 @@ GNET_CONFIG_FIELDS = ("backbone", "grasp_resolution", "grasp_width", "grasp_use_
                       "encoder_resolution", "image_size", "rotations", "fusion_channels")
 
 
+def grasp_reward_settings(reward: dict | None, defaults: dict) -> dict:
+    """The reward settings a G-Net learned r_g with: a field its checkpoint predates has its
+    default, and where a counterfactual throw is judged (`counterfactual_height`) enters r_g only
+    with `hindsight_throw` (otherwise it shapes the throw agent's targets alone)."""
+    settings = {**defaults, **(reward or {})}
+    if not settings.get("hindsight_throw"):
+        settings.pop("counterfactual_height", None)
+    return settings
+
+
 def load_grasp_agent(path: str, policy, algo) -> None:
     """G-Net's weights, its target network and its optimizer's state from the checkpoint of
     another run (`CGTLTrainConfig.grasp_from`); its G-Net and grasp reward must be this policy's."""
@@ -30,7 +40,8 @@ def load_grasp_agent(path: str, policy, algo) -> None:
     theirs = json.loads((ckpt / "config.json").read_text())
     ours = jsonable(policy.config)
     differ = [k for k in GNET_CONFIG_FIELDS if theirs.get(k) != ours.get(k)]
-    if theirs.get("reward") != ours.get("reward"):
+    defaults = jsonable(type(policy.config.reward)())
+    if grasp_reward_settings(theirs.get("reward"), defaults) != grasp_reward_settings(ours.get("reward"), defaults):
         differ.append("reward")
     if differ:
         raise ValueError(f"grasp_from: {ckpt}'s G-Net differs from this policy's in {differ}")

@@ -371,8 +371,8 @@ def test_a_counterfactual_judged_at_the_touchdown_height_wants_the_faster_throw(
     # where that throw's drag-free flight is 0.45 m below the release: its touch-down
     attempt.throw_outcome.touchdown_position = np.array([0.0, float(landing_distance(speed, angle, -0.45, 0.05, 0.0)), -0.45])
     speeds = np.round(np.arange(1.90, 2.201, 0.01), 2)
-    at_floor = counterfactual_rewards(attempt, speeds, RewardConfig())
-    at_touchdown = counterfactual_rewards(attempt, speeds, RewardConfig(counterfactual_height="touchdown"))
+    at_floor = counterfactual_rewards(attempt, speeds, RewardConfig(counterfactual_height="target"))
+    at_touchdown = counterfactual_rewards(attempt, speeds, RewardConfig())  # the default
     assert speeds[np.argmax(at_floor)] == pytest.approx(2.0)
     best = speeds[np.argmax(at_touchdown)]
     assert best > 2.01

@@ -32,11 +32,11 @@ class RewardConfig:
     # r_t in a recorded throw's r_g: what the learner's reference v_r would have earned in
     # hindsight (true), or the recorded speed's measured r_t (false, the paper's)
     hindsight_throw: bool = False
-    # where a counterfactual throw (cgtl_lr.learning.counterfactual) is judged: where its flight
-    # crosses the target's height ("target", the floor of the compartment), or the height the
-    # object's centre had when it first touched down ("touchdown": an object comes down on its
-    # side, above the floor, so its flight ends that much short of the floor crossing)
-    counterfactual_height: str = "target"
+    # where a counterfactual throw (cgtl_lr.learning.counterfactual) is judged: at the height
+    # the object's centre had when it first touched down ("touchdown", since 2026-12-25: an
+    # object comes down on its side, above the floor, so its flight ends that much short of the
+    # floor crossing), or where its flight crosses the target's height ("target", the floor)
+    counterfactual_height: str = "touchdown"
 
 
 COUNTERFACTUAL_HEIGHTS = ("target", "touchdown")  # RewardConfig.counterfactual_height

@@ -10,8 +10,9 @@ thrown with reference v_r + v_c_i supervises every channel j of MTC-Net's Q_t at
     d_j = sqrt((x_j - x)^2 + lateral^2)                           (Eq. 15's landing distance)
     r_j = exp(-d_j / sigma)                                       (the throw reward)
 
-with x, y the target's distance and height from the release point (y the touch-down's height
-instead with `RewardConfig.counterfactual_height` "touchdown") and s(.) the arm's speed
+with x the target's distance from the release point, y the height of the throw's own
+touch-down from it (`RewardConfig.counterfactual_height` "touchdown", the default; "target":
+the target's height, the compartment's floor) and s(.) the arm's speed
 limit (a throw that was capped at the UR3's fastest caps every faster one there too). With
 gamma_throw = 0 (each throw one decision) r_j is the Double-DQN target of channel j.
 """

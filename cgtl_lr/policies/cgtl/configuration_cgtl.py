@@ -60,10 +60,13 @@ class CGTLConfig(SingleStepAdamPolicy, PreTrainedConfig):
     # --- the throw agent ------------------------------------------------------------------
     reference: str = "ltr"  # v_r from: ltr (ARE-Net + PE-AD) | ipe (ideal projectile) | none
     compensation: bool = True  # MTC-Net adds v_c (False: ||v|| = v_r)
-    # Discrete v_c values Q_t scores, evenly spaced (0.05 m/s apart) over [-range, +range] m/s:
-    # the hindsight speeds of the recorded throws lie within +-0.5 m/s of the ideal projectile's.
+    # Discrete v_c values Q_t scores, evenly spaced over [-range, +range] m/s: 0.02 m/s apart
+    # (about 2 cm of range) around LTR, whose recorded hindsight speeds lie within -0.07..+0.06
+    # m/s of it for 80 % of the throws (0.05 m/s apart over +-0.5 until 2026-12-25; RPGT, whose
+    # reference is the ideal projectile, keeps +-0.5: README, "Measured: four draws in the new
+    # cell pooled")
     compensation_bins: int = 21
-    compensation_range: float = 0.5
+    compensation_range: float = 0.2
     speed_range: tuple[float, float] = (0.6, 2.4)  # m/s: the bins with reference none (v = v_c)
     mtc_uses_mass: bool = True
     # The mass also reaches Q_t directly (ours): a small MLP of log m adds one value per
@@ -246,6 +249,7 @@ class RPGTConfig(CGTLConfig):
     visual features only; grasping trained from the heuristic's recordings, not online."""
 
     reference: str = "ipe"
+    compensation_range: float = 0.5  # the ideal projectile is a median 0.18 m/s too slow: wide bins
     reward: GraspOnlyRewardConfig = field(default_factory=GraspOnlyRewardConfig)
     mtc_uses_mass: bool = False
     mtc_uses_grasp_affordance: bool = False

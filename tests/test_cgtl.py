@@ -264,11 +264,13 @@ def test_online_replay_checkpoints_write_each_observation_once(tmp_path):
 
 
 def test_compensation_index_maps_recorded_speeds_to_bins():
-    cfg = METHOD_CONFIGS["cgtl"](**SMALL)  # 21 bins over +-0.5 m/s, 0.05 apart
-    assert compensation_index(cfg, 1.10, 1.00) == 12  # v_c = +0.10
+    cfg = METHOD_CONFIGS["cgtl"](**SMALL)  # 21 bins over +-0.2 m/s, 0.02 apart
+    assert compensation_index(cfg, 1.10, 1.00) == 15  # v_c = +0.10
     assert compensation_index(cfg, 1.00, 1.00) == 10
-    assert compensation_index(cfg, 1.50, 1.00) == 20 and compensation_index(cfg, 0.50, 1.00) == 0
-    assert compensation_index(cfg, 2.00, 1.00) == -1  # outside the bins: not a transition
+    assert compensation_index(cfg, 1.20, 1.00) == 20 and compensation_index(cfg, 0.80, 1.00) == 0
+    assert compensation_index(cfg, 1.50, 1.00) == -1  # outside the bins: not a transition
+    rpgt = METHOD_CONFIGS["rpgt"](**SMALL)  # around the ideal projectile: +-0.5 m/s, 0.05 apart
+    assert compensation_index(rpgt, 1.10, 1.00) == 12 and compensation_index(rpgt, 1.50, 1.00) == 20
     none = METHOD_CONFIGS["cgtl_1"](**SMALL)  # absolute speeds 0.6 ... 2.4
     assert compensation_index(none, 0.6, 123.0) == 0
 
@@ -554,7 +556,7 @@ def test_save_and_load_round_trip(tmp_path):
     saved = json.loads((tmp_path / "ckpt" / "config.json").read_text())
     assert type(loaded) is type(policy) and saved["type"] == "cgtl"
     assert saved["reward"] == {"grasp_reward": 1.0, "throw_weight": 0.5, "distance_scale": 0.1, "include_throw": True,
-                               "hindsight_throw": False}
+                               "hindsight_throw": False, "counterfactual_height": "touchdown"}
     assert loaded.config == policy.config and type(loaded.config.reward) is RewardConfig
     for (k, a), b in zip(policy.state_dict().items(), loaded.state_dict().values()):
         assert torch.equal(a, b), k
@@ -762,9 +764,9 @@ def test_a_shared_gnet_is_matched_by_the_grasp_reward_it_learned():
     defaults = jsonable(RewardConfig())
     older = {k: v for k, v in defaults.items() if k != "counterfactual_height"}
     assert grasp_reward_settings(older, defaults) == grasp_reward_settings(defaults, defaults)
-    touchdown = dict(defaults, counterfactual_height="touchdown")
-    assert grasp_reward_settings(touchdown, defaults) == grasp_reward_settings(older, defaults)
+    at_the_floor = dict(defaults, counterfactual_height="target")
+    assert grasp_reward_settings(at_the_floor, defaults) == grasp_reward_settings(older, defaults)
     hindsight = dict(defaults, hindsight_throw=True)
-    assert grasp_reward_settings(dict(hindsight, counterfactual_height="touchdown"), defaults) != \
+    assert grasp_reward_settings(dict(hindsight, counterfactual_height="target"), defaults) != \
         grasp_reward_settings(hindsight, defaults)
     assert grasp_reward_settings(dict(defaults, throw_weight=0.25), defaults) != grasp_reward_settings(defaults, defaults)

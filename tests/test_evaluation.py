@@ -303,6 +303,25 @@ def test_bench_paper_end_to_end_on_a_tiny_budget(tiny_dataset, tmp_path):
     assert resumed["sessions"][1]["minutes"] <= resumed["sessions"][0]["minutes"]
     assert again["minutes"] == pytest.approx(sum(s["minutes"] for s in resumed["sessions"]), abs=0.05)
     assert all(resumed["timings"][k] >= v for k, v in run["timings"].items())
+    # runs on disk trained with other settings (a default changed since): refused, or redone
+    method = out / "methods" / "g_ltr" / "train_config.json"
+    older = json.loads(method.read_text())
+    older["policy"]["compensation_range"] = 0.5
+    del older["policy"]["reward"]["counterfactual_height"]  # from before the field existed
+    method.write_text(json.dumps(older))
+    with pytest.raises(ValueError, match=r"^\S*methods/g_ltr: trained with other settings than this bench's "
+                                         r"\(policy.compensation_range, policy.reward.counterfactual_height\); "
+                                         r"expected --retrain_changed=true"):
+        run_bench(cfg)
+    shared = out / "shared" / "grasp_g_ipe" / "train_config.json"
+    shared.write_text(json.dumps({**json.loads(shared.read_text()), "offline_steps": 1}))
+    redone = run_bench(replace(cfg, retrain_changed=True))
+    for name in ("shared/grasp_g_ipe", "methods/g_ipe", "methods/g_ltr"):  # the G-Net's methods too
+        aside = list((out / name).parent.glob((out / name).name + ".before-*"))
+        assert len(aside) == 1 and (aside[0] / "train_config.json").is_file(), name
+        assert json.loads((out / name / "train_config.json").read_text())["offline_steps"] == 2
+    assert (aside[0] / "eval_seen" / "metrics.json").is_file()  # nothing recorded is lost
+    assert set(redone["methods"]) == set(summary["methods"])
 
 
 def test_a_bench_from_before_sessions_were_kept_counts_as_one_session(tmp_path):

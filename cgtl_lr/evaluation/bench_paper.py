@@ -18,9 +18,10 @@
    the far-position grasp study (where on stick-shaped objects each method grasps).
 
 Every stage writes its results to its own directory and is skipped when they are there, so a
-killed bench resumes where it stopped. Presets: `reduced` is sized for a 2-core CPU within 2
-hours; `full` is the paper's budget (1,000 ARE-Net samples, 2,000 training attempts, ResNet-50)
-and wants a GPU.
+killed bench resumes where it stopped (a run trained with other settings is refused, or with
+`retrain_changed` moved aside and redone, with the methods of a G-Net trained again). Presets:
+`reduced` is sized for a 2-core CPU within 2 hours; `full` is the paper's budget (1,000 ARE-Net
+samples, 2,000 training attempts, ResNet-50) and wants a GPU.
 """
 
 from __future__ import annotations
@@ -94,6 +95,7 @@ class BenchPaperConfig:
     device: str | None = None
     seed: int = 0
     progress: bool = True
+    retrain_changed: bool = False  # a run on disk trained otherwise: refused, or (true) moved aside and redone
 
     def budget(self) -> dict:
         if self.preset not in PRESETS:
@@ -195,41 +197,66 @@ def train_args(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, r
     return args + ([f"--grasp_from={grasp_from}"] if grasp_from is not None else [])
 
 
-def train_once(run_dir: Path, message: str, args: list[str]) -> Path:
-    """`cgtl-train` with `args` into `run_dir`, unless a finished run is there; its checkpoint."""
+# Settings of a saved run that say where things are, or how it reports, not what it learns.
+WHERE_AND_HOW_REPORTED = ("output_dir", "root", "dataset_root", "grasp_from", "are_features_cache",
+                          "are_net_path", "pretrained_path", "progress", "resume")
+
+
+def train_once(run_dir: Path, message: str, args: list[str], retrain_changed: bool = False,
+               start_again: str = "") -> tuple[Path, bool]:
+    """`cgtl-train` with `args` into `run_dir` unless a finished run is there: (its checkpoint,
+    whether one there was replaced). A run there whose train_config.json differs from `args` in
+    what it learns, or that `start_again` says why to redo, is refused or (`retrain_changed`) moved aside."""
     import draccus
 
     import cgtl_lr.policies.cgtl  # noqa: F401  (registers the method types draccus parses)
     from cgtl_lr.learning.cgtl_training import CGTLTrainPipeline, train_cgtl
+    from cgtl_lr.utils.jsonable import differences, jsonable
 
+    train_cfg = draccus.parse(config_class=CGTLTrainPipeline, args=args)
+    saved, replaced = run_dir / "train_config.json", False
+    if saved.is_file():
+        changed = [name for name in differences(json.loads(saved.read_text()), jsonable(train_cfg))
+                   if name.rsplit(".", 1)[-1] not in WHERE_AND_HOW_REPORTED] + [start_again] * bool(start_again)
+        if changed and not retrain_changed:
+            raise ValueError(f"{run_dir}: trained with other settings than this bench's ({', '.join(changed)}); "
+                             f"expected --retrain_changed=true to move it aside and train it again")
+        if changed:
+            aside = run_dir.with_name(f"{run_dir.name}.before-{datetime.datetime.now():%Y%m%dT%H%M%S}")
+            run_dir.rename(aside)
+            replaced = True
+            print(f"{run_dir.name}: trained with other settings ({', '.join(changed)}), moved to {aside}")
     if not (run_dir / "metrics.json").is_file():
         print(message)
-        train_cfg = draccus.parse(config_class=CGTLTrainPipeline, args=args)
         train_cgtl(train_cfg, train_cfg.policy)
-    return run_dir / "checkpoints" / "last"
+    return run_dir / "checkpoints" / "last", replaced
 
 
 def ensure_shared_gnet(group: str, methods: list[str], cfg: BenchPaperConfig, budget: dict, repo_id: str,
-                       root: Path, are_net: str, out: Path) -> Path:
+                       root: Path, are_net: str, out: Path) -> tuple[Path, bool]:
     """The G-Net of a grasp group, trained offline once: the group's first method without
-    MTC-Net (`policy.compensation=false`), `grasp_offline_steps` grasp updates, no online phase."""
+    MTC-Net (`policy.compensation=false`), `grasp_offline_steps` grasp updates, no online phase.
+    (Its checkpoint, whether an earlier one was replaced.)"""
     run_dir = out / "shared" / group
     args = train_args(methods[0], cfg, budget, repo_id, root, are_net, run_dir)
     args = [a for a in args if not a.startswith(("--offline_steps=", "--online.attempts="))] + [
         f"--offline_steps={budget['grasp_offline_steps']}", "--online.attempts=0", "--policy.compensation=false"]
     return train_once(run_dir, f"pretraining the G-Net of {', '.join(methods)} ({group}): "
-                               f"{budget['grasp_offline_steps']} offline grasp updates, once", args)
+                               f"{budget['grasp_offline_steps']} offline grasp updates, once", args,
+                      cfg.retrain_changed)
 
 
 def train_method(method: str, cfg: BenchPaperConfig, budget: dict, repo_id: str, root: Path,
-                 are_net: str, out: Path, grasp_from: Path | None = None) -> Path:
+                 are_net: str, out: Path, grasp_from: Path | None = None, start_again: str = "") -> Path:
     """Train one method (policies/cgtl.yaml, `--policy.type=<method>`) with the preset's budget,
-    its G-Net from `grasp_from` (its group's, pretrained offline) where given."""
+    its G-Net from `grasp_from` (its group's, pretrained offline) where given; `start_again`:
+    why a run on disk is to be redone though its settings are the same."""
     run_dir = out / "methods" / method
     return train_once(run_dir, f"training {method}: {budget['offline_steps']} offline "
                                f"{'throw ' if grasp_from is not None else ''}updates, "
                                f"{budget['online_attempts']} online attempts",
-                      train_args(method, cfg, budget, repo_id, root, are_net, run_dir, grasp_from))
+                      train_args(method, cfg, budget, repo_id, root, are_net, run_dir, grasp_from),
+                      cfg.retrain_changed, start_again)[0]
 
 
 def evaluate_method(method: str, checkpoint: Path | None, split: str, cfg: BenchPaperConfig,
@@ -313,15 +340,18 @@ def run_bench(cfg: BenchPaperConfig) -> dict:
     timings: dict[str, float] = {"data_and_are_net": round(time.perf_counter() - started, 1)}
     groups = grasp_groups(cfg.methods)
     shared: dict[str, Path] = {}
+    redo: dict[str, str] = {}  # the methods whose group's G-Net was trained again
     for group, methods in groups.items():
         t0 = time.perf_counter()
-        ckpt = ensure_shared_gnet(group, methods, cfg, budget, repo_id, root, are_net, out)
+        ckpt, replaced = ensure_shared_gnet(group, methods, cfg, budget, repo_id, root, are_net, out)
         shared.update({m: ckpt for m in methods})
+        redo.update({m: f"shared/{group} trained again" for m in methods if replaced})
         timings[group] = round(time.perf_counter() - t0, 1)
     checkpoints: list[tuple[str, Path | None]] = [("heuristic", None)]
     for method in cfg.methods:
         t0 = time.perf_counter()
-        checkpoints.append((method, train_method(method, cfg, budget, repo_id, root, are_net, out, shared[method])))
+        checkpoints.append((method, train_method(method, cfg, budget, repo_id, root, are_net, out, shared[method],
+                                                 redo.get(method, ""))))
         timings[f"train_{method}"] = round(time.perf_counter() - t0, 1)
     t0 = time.perf_counter()
     results, eval_seconds = evaluate_all(checkpoints, splits, cfg, budget, out)

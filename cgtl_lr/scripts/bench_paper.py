@@ -3,9 +3,11 @@
     cgtl-bench-paper [--preset=reduced|full] [--methods='[cgtl,g_ltr,g_ipe]'] \\
         [--splits='[seen,unseen,new_position]'] [--rounds=3] [--attempts=50] [--eval_workers=2] \\
         [--grasp_offline_steps=N] [--offline_steps=N] [--online_attempts=N] \\
-        [--output_dir=outputs/bench_paper] [--are_net_path=CKPT] [--seed=0]
+        [--output_dir=outputs/bench_paper] [--are_net_path=CKPT] [--seed=0] [--retrain_changed=true]
 
-Stages already done (their results on disk) are skipped: rerun the command to resume.
+Stages already done (their results on disk) are skipped: rerun the command to resume. A run on
+disk trained with other settings than today's (a default changed since) is refused;
+`--retrain_changed=true` moves it aside (<run>.before-<time>) and trains it again.
 """
 
 from __future__ import annotations
